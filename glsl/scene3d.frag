@@ -1,0 +1,21 @@
+#version 450 core
+// Scene3D: shaded colour (RGBA8), linear eye depth (R32F), eye-space normal (RGBA8_SNORM).
+// The normal comes from derivatives of the eye position, so it is orthogonal to the
+// actual triangle rather than an interpolated vertex normal (whitepaper, Code Overview).
+in vec3 v_eye;
+uniform float u_diffuse;   // 1: shaded green ("Show Diffuse"); 0: uniform white
+uniform float u_ortho;
+layout(location = 0) out vec4 o_color;
+layout(location = 1) out float o_depth;
+layout(location = 2) out vec4 o_normal;
+void main() {
+    vec3 n = normalize(cross(dFdx(v_eye), dFdy(v_eye)));
+    vec3 to_eye = u_ortho > 0.5 ? vec3(0.0, 0.0, 1.0) : -v_eye;
+    if (dot(n, to_eye) < 0.0) n = -n;
+    vec3 light = normalize(vec3(0.35, 0.6, 0.7));
+    float shade = 0.35 + 0.65 * max(dot(n, light), 0.0);
+    vec3 green = vec3(0.35, 0.85, 0.35) * shade;
+    o_color = vec4(mix(vec3(1.0), green, u_diffuse), 1.0);
+    o_depth = -v_eye.z;
+    o_normal = vec4(n, 1.0);
+}

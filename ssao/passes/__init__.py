@@ -1,0 +1,1 @@
+"""One module per render pass, each with its own shader in glsl/."""

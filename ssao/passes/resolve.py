@@ -1,0 +1,11 @@
+"""Resolve: colour by framebuffer blit; depth and normals by a pass that keeps one sample."""
+from __future__ import annotations
+
+from .common import draw_fullscreen, fullscreen_spec
+
+SPEC = fullscreen_spec("resolve.frag")
+
+
+def run(lib, color_src_fbo, color_dst_fbo, depth_ms, normal_ms, dst_fbo) -> None:
+    lib.ctx.copy_framebuffer(color_dst_fbo, color_src_fbo)
+    draw_fullscreen(lib, SPEC, dst_fbo, {"u_depth_ms": depth_ms, "u_normal_ms": normal_ms}, {})

@@ -1,0 +1,291 @@
+"""The frame pipeline: owns the GL context, render targets and programs, orders the passes
+(Scene3D -> resolve -> HBAO or ray-march -> blur X, Y -> composite) and returns numpy images
+plus per-pass GPU times."""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import constants
+from .camera import Camera, apply_controls, fit_clip_planes, frame_bounds
+from .errors import UserError
+from .passes import blur as blur_pass
+from .passes import composite as composite_pass
+from .passes import hbao as hbao_pass
+from .passes import raymarch as raymarch_pass
+from .passes import resolve as resolve_pass
+from .passes import scene3d as scene3d_pass
+from .scene import Scene
+from .settings import COVERAGE_MODES, RenderSettings
+from .shaders import ShaderLibrary
+
+GL_RGBA8_SNORM = 0x8F97
+MEMORY_BUDGET_BYTES = 6 * 1024**3
+
+
+@dataclass
+class Frame:
+    """One rendered frame. Images are top row first; depth is linear eye depth, 0 = background."""
+
+    color: np.ndarray          # (H, W, 3) float32 composite, colour x AO
+    scene_color: np.ndarray    # (H, W, 3) float32 Scene3D colour before AO
+    depth: np.ndarray          # (H, W) float32
+    normal: np.ndarray         # (H, W, 3) float32 eye-space (GL convention: +z toward the camera)
+    ao: np.ndarray             # (H, W) float32 final AO, 1 = unoccluded
+    ao_raw: np.ndarray | None  # AO before blur, at AO resolution
+    timings: dict = field(default_factory=dict)  # pass name -> GPU ms
+    camera: Camera | None = None
+    radius: float = 0.0
+
+    @property
+    def background(self) -> np.ndarray:
+        return self.depth <= 0.0
+
+
+def scene_camera(scene: Scene, camera: Camera | None = None, *, orbit=(0.0, 0.0), zoom=1.0, fovy=None,
+                 translate=(0.0, 0.0, 0.0)) -> tuple[Scene, Camera]:
+    """The scene moved by `translate` and the camera to render it with: the given one, else the
+    file's first camera, else a framing of the bounds; then orbit/zoom/fovy; clip planes from
+    the bounds."""
+    centre = scene.centre
+    scene = scene.translated(translate)
+    cam = camera or scene.camera or frame_bounds(scene.bounds)
+    cam = apply_controls(cam, centre, orbit=orbit, zoom=zoom, fovy=fovy)
+    return scene, fit_clip_planes(cam, scene.bounds)
+
+
+def estimate_bytes(width: int, height: int, samples: int) -> int:
+    """GPU memory of one frame's targets, estimated before allocation."""
+    per_sample = 4 + 4 + 4 + 4          # colour, depth, normal, z-buffer
+    per_pixel = 4 + 4 + 4 + 4 + 2 * 3 + 4 + 2 + 16  # resolved + AO + composite + readback slack
+    return width * height * (per_sample * samples + per_pixel)
+
+
+class Renderer:
+    """Renders scenes headless. A context manager that owns (and releases) its GL objects;
+    reuse one Renderer for many frames."""
+
+    def __init__(self, ctx=None, *, backend: str = "auto", device: int | None = None, glsl_dir=None):
+        from .context import create_context
+
+        self._own_ctx = ctx is None
+        self.ctx = ctx if ctx is not None else create_context(backend, device)
+        self.lib = ShaderLibrary(self.ctx, glsl_dir)
+        self._targets: dict = {}
+        self._target_key = None
+        self._mesh = None
+        self._mesh_key = None
+        self._jitter = None
+        self._jitter_key = None
+        self._queries: dict = {}
+
+    # --- capabilities -------------------------------------------------------------------
+    @property
+    def max_texture_size(self) -> int:
+        return int(self.ctx.info["GL_MAX_TEXTURE_SIZE"])
+
+    def supported_samples(self) -> list[int]:
+        lim = min(int(self.ctx.max_samples), int(self.ctx.info.get("GL_MAX_COLOR_TEXTURE_SAMPLES", self.ctx.max_samples)))
+        return [s for s in (1, 2, 4, 8, 16, 32) if s <= lim]
+
+    def check(self, settings: RenderSettings) -> int:
+        """Validate size and MSAA against the driver before allocating; returns the sample count."""
+        w, h = settings.size
+        mts = self.max_texture_size
+        if w > mts or h > mts:
+            raise UserError(f"size {w}x{h} exceeds GL_MAX_TEXTURE_SIZE {mts} of this driver")
+        mode = settings.msaa.mode
+        samples = settings.msaa.samples
+        if samples not in self.supported_samples():
+            raise UserError(
+                f"msaa {mode} needs {samples} colour samples; this driver supports "
+                f"{', '.join(map(str, self.supported_samples()))}")
+        if mode in COVERAGE_MODES:
+            print(f"warning: msaa {mode} is a coverage (CSAA) mode; coverage sampling is unavailable in "
+                  f"OpenGL core, rendering {samples} colour samples", file=sys.stderr)
+        need = estimate_bytes(w, h, samples)
+        if need > MEMORY_BUDGET_BYTES:
+            raise UserError(f"size {w}x{h} at {samples} samples needs about {need / 2**30:.1f} GiB of GPU memory, "
+                            f"over the {MEMORY_BUDGET_BYTES / 2**30:.0f} GiB budget")
+        return samples
+
+    # --- resources ----------------------------------------------------------------------
+    def _release_targets(self):
+        for obj in self._targets.values():
+            obj.release()
+        self._targets = {}
+        self._target_key = None
+
+    def _ensure_targets(self, size, samples, aosize):
+        key = (size, samples, aosize)
+        if key == self._target_key:
+            return self._targets
+        self._release_targets()
+        ctx, t = self.ctx, {}
+        t["color"] = ctx.texture(size, 4, dtype="f1")
+        t["depth"] = ctx.texture(size, 1, dtype="f4")
+        t["normal"] = ctx.texture(size, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
+        for k in ("depth", "normal"):
+            t[k].filter = (ctx.NEAREST if hasattr(ctx, "NEAREST") else 0x2600,) * 2
+        if samples > 1:
+            t["color_ms"] = ctx.texture(size, 4, dtype="f1", samples=samples)
+            t["depth_ms"] = ctx.texture(size, 1, dtype="f4", samples=samples)
+            t["normal_ms"] = ctx.texture(size, 4, dtype="f1", samples=samples, internal_format=GL_RGBA8_SNORM)
+            t["zbuf_ms"] = ctx.depth_renderbuffer(size, samples=samples)
+            t["fbo_scene"] = ctx.framebuffer([t["color_ms"], t["depth_ms"], t["normal_ms"]], t["zbuf_ms"])
+            t["fbo_color_ms"] = ctx.framebuffer([t["color_ms"]])
+            t["fbo_color"] = ctx.framebuffer([t["color"]])
+            t["fbo_resolve"] = ctx.framebuffer([t["depth"], t["normal"]])
+        else:
+            t["zbuf"] = ctx.depth_renderbuffer(size)
+            t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"]], t["zbuf"])
+        t["ao_raw"] = ctx.texture(aosize, 1, dtype="f2")
+        t["ao_tmp"] = ctx.texture(size, 1, dtype="f2")
+        t["ao_blur"] = ctx.texture(size, 1, dtype="f2")
+        t["out_color"] = ctx.texture(size, 4, dtype="f1")
+        t["out_ao"] = ctx.texture(size, 1, dtype="f4")
+        t["fbo_ao_raw"] = ctx.framebuffer([t["ao_raw"]])
+        t["fbo_ao_tmp"] = ctx.framebuffer([t["ao_tmp"]])
+        t["fbo_ao_blur"] = ctx.framebuffer([t["ao_blur"]])
+        t["fbo_out"] = ctx.framebuffer([t["out_color"], t["out_ao"]])
+        self._targets, self._target_key = t, key
+        return t
+
+    def _ensure_mesh(self, scene: Scene):
+        key = id(scene)
+        if key == self._mesh_key:
+            return self._mesh
+        self._release_mesh()
+        positions, indices, base = [], [], 0
+        for _, pos, idx in scene.meshes:
+            positions.append(pos)
+            indices.append(idx.astype(np.uint32) + base)
+            base += len(pos)
+        vbo = self.ctx.buffer(np.concatenate(positions).astype("f4").tobytes())
+        ibo = self.ctx.buffer(np.concatenate(indices).astype("u4").tobytes())
+        prog = self.lib.get(scene3d_pass.SPEC)
+        vao = self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
+        self._mesh, self._mesh_key = (vao, vbo, ibo, scene), key
+        return self._mesh
+
+    def _release_mesh(self):
+        if self._mesh is not None:
+            for obj in self._mesh[:3]:
+                obj.release()
+        self._mesh, self._mesh_key = None, None
+
+    def _ensure_jitter(self, seed, directions):
+        key = (seed, directions)
+        if key != self._jitter_key:
+            if self._jitter is not None:
+                self._jitter.release()
+            data = constants.jitter_data(seed, directions)
+            self._jitter = self.ctx.texture(data.shape[1::-1], 4, data.tobytes(), dtype="f4")
+            self._jitter_key = key
+        return self._jitter
+
+    def _timed(self, name, timings, fn):
+        q = self._queries.get(name)
+        if q is None:
+            q = self._queries[name] = self.ctx.query(time=True)
+            with q:  # llvmpipe reports garbage for a query object's first use
+                pass
+            _ = q.elapsed
+        with q:
+            fn()
+        timings[name] = q.elapsed / 1e6
+
+    # --- rendering ----------------------------------------------------------------------
+    def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,
+               *, read_back: bool = True, **overrides) -> Frame:
+        """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
+        keyword overrides use the flat setting names (`quality="high"`, `directions=8`)."""
+        settings = settings or RenderSettings()
+        if overrides:
+            settings = settings.with_overrides(**overrides)
+        if camera is None:
+            scene, camera = scene_camera(scene)
+        samples = self.check(settings)
+        w, h = settings.size
+        ao_s = settings.ao
+        aosize = constants.ao_size(w, h, ao_s.half_res)
+        t = self._ensure_targets((w, h), samples, aosize)
+        vao = self._ensure_mesh(scene)[0]
+        radius = constants.ao_radius(ao_s, scene.diagonal)
+        timings: dict = {}
+        lib = self.lib
+        if True:  # (no `with ctx`: its exit un-currents a standalone EGL context)
+            proj = camera.projection(w / h)
+            self._timed("scene3d", timings, lambda: scene3d_pass.run(
+                lib, t["fbo_scene"], vao, camera.view, proj, diffuse=settings.diffuse, ortho=camera.is_ortho))
+            if samples > 1:
+                self._timed("resolve", timings, lambda: resolve_pass.run(
+                    lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"]))
+            use_ao = ao_s.enabled and ao_s.technique != "none"
+            ao_tex, ao_scale = t["ao_raw"], (2 if ao_s.half_res else 1)
+            if use_ao:
+                jitter = self._ensure_jitter(ao_s.seed, ao_s.directions)
+                if ao_s.technique == "hbao":
+                    self._timed("hbao", timings, lambda: hbao_pass.run(
+                        lib, t["fbo_ao_raw"], t["depth"], t["normal"], jitter, ao_s, settings.hbao, radius,
+                        camera, (w, h)))
+                else:
+                    self._timed("raymarch", timings, lambda: raymarch_pass.run(
+                        lib, t["fbo_ao_raw"], t["depth"], t["normal"], jitter, ao_s, settings.raymarch, radius,
+                        camera, (w, h)))
+                if settings.blur.enabled:
+                    self._timed("blur_x", timings, lambda: blur_pass.run(
+                        lib, t["fbo_ao_tmp"], t["ao_raw"], t["depth"], settings.blur, (1, 0), ao_scale))
+                    self._timed("blur_y", timings, lambda: blur_pass.run(
+                        lib, t["fbo_ao_blur"], t["ao_tmp"], t["depth"], settings.blur, (0, 1), 1))
+                    ao_tex, ao_scale = t["ao_blur"], 1
+            self._timed("composite", timings, lambda: composite_pass.run(
+                lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao))
+            frame = Frame(None, None, None, None, None, None, timings, camera, radius)
+            if read_back:
+                self._read_back(frame, t, (w, h), aosize, use_ao)
+        return frame
+
+    def _read_back(self, frame, t, size, aosize, use_ao):
+        w, h = size
+
+        def img(fbo, attachment, comps, dtype="f4"):
+            raw = fbo.read(components=comps, attachment=attachment, dtype=dtype)
+            a = np.frombuffer(raw, dtype=np.float32 if dtype == "f4" else np.uint8)
+            a = a.reshape(fbo.height, fbo.width, comps)[::-1]
+            return np.ascontiguousarray(a if comps > 1 else a[..., 0])
+
+        frame.color = img(t["fbo_out"], 0, 3, "f1").astype(np.float32) / 255.0
+        frame.ao = img(t["fbo_out"], 1, 1)
+        scene_fbo = t.get("fbo_color") or t["fbo_scene"]
+        frame.scene_color = img(scene_fbo, 0, 3, "f1").astype(np.float32) / 255.0
+        res_fbo = t.get("fbo_resolve")
+        if res_fbo is not None:
+            frame.depth, frame.normal = img(res_fbo, 0, 1), img(res_fbo, 1, 3)
+        else:
+            frame.depth, frame.normal = img(t["fbo_scene"], 1, 1), img(t["fbo_scene"], 2, 3)
+        frame.ao_raw = img(t["fbo_ao_raw"], 0, 1) if use_ao else None
+
+    def release(self) -> None:
+        """Release every GL object (and the context, if this Renderer made it)."""
+        self._release_targets()
+        self._release_mesh()
+        if self._jitter is not None:
+            self._jitter.release()
+            self._jitter = None
+        for q in self._queries.values():
+            if hasattr(q, "release"):
+                q.release()
+        self._queries.clear()
+        self.lib.release()
+        if self._own_ctx and self.ctx is not None:
+            self.ctx.release()
+            self.ctx = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()

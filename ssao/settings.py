@@ -1,0 +1,225 @@
+"""Settings as frozen dataclasses, with documented ranges checked before any GL work.
+
+Every setting also has a flat name, the same as its command-line flag with `_` for `-`
+(`angle_bias`, `directions`, `blur_sharpness`, `half_res`...): presets and the Python API's
+keyword overrides use those names."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+from .errors import UserError
+
+TECHNIQUES = ("hbao", "raymarch", "none")
+QUALITIES = ("low", "normal", "high")
+# The whitepaper's MSAA list; the q modes have 8 or 16 colour samples, the plain 8 and 16
+# are coverage (CSAA) modes with 4 colour samples.
+MSAA_MODES = {"1": 1, "2": 2, "4": 4, "8": 4, "8q": 8, "16": 4, "16q": 16}
+COVERAGE_MODES = ("8", "16")
+DEBUG_VIEWS = ("edges", "depth", "normals", "ao-raw", "ao", "color")
+
+
+def _range(name, value, lo, hi, *, lo_open=False, integer=False):
+    if integer and (isinstance(value, bool) or int(value) != value):
+        raise UserError(f"{name} must be an integer, got {value!r}")
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise UserError(f"{name} must be a finite number, got {value!r}")
+    if (value <= lo if lo_open else value < lo) or value > hi:
+        left = "(" if lo_open else "["
+        raise UserError(f"{name} must be in {left}{lo}, {hi}], got {value}")
+
+
+@dataclass(frozen=True)
+class AOSettings:
+    """Shared by both AO engines (whitepaper: radius, attenuation and contrast mean the same)."""
+
+    technique: str = "hbao"
+    radius: float | None = None     # world units; None: radius_scale x the scene default
+    radius_scale: float = 1.0
+    directions: int = 16
+    steps: int = 8
+    attenuation: float = 1.0        # W0
+    contrast: float = 1.4
+    seed: int = 0
+    half_res: bool = False
+    enabled: bool = True            # "Show AO"
+
+    def __post_init__(self):
+        if self.technique not in TECHNIQUES:
+            raise UserError(f"technique must be one of {', '.join(TECHNIQUES)}, got {self.technique!r}")
+        if self.radius is not None:
+            _range("radius", self.radius, 0, 1e9, lo_open=True)
+        _range("radius_scale", self.radius_scale, 0, 1e6, lo_open=True)
+        _range("directions", self.directions, 1, 32, integer=True)
+        _range("steps", self.steps, 1, 64, integer=True)
+        _range("attenuation", self.attenuation, 0, 1)
+        _range("contrast", self.contrast, 0, 10)
+        _range("seed", self.seed, 0, 2**32 - 1, integer=True)
+
+
+@dataclass(frozen=True)
+class HBAOSettings:
+    """The horizon-based engine's own parameters."""
+
+    angle_bias: float = 30.0        # degrees
+    quality: str = "normal"
+
+    def __post_init__(self):
+        _range("angle_bias", self.angle_bias, 0, 60)
+        if self.quality not in QUALITIES:
+            raise UserError(f"quality must be one of {', '.join(QUALITIES)}, got {self.quality!r}")
+
+
+@dataclass(frozen=True)
+class RayMarchSettings:
+    """The ray-marching engine's own parameter: elevations per direction."""
+
+    rays_per_dir: int = 4
+
+    def __post_init__(self):
+        _range("rays_per_dir", self.rays_per_dir, 1, 32, integer=True)
+
+
+@dataclass(frozen=True)
+class BlurSettings:
+    """Cross bilateral blur: kernel half-width K (15x15 is K = 7) and depth sharpness."""
+
+    enabled: bool = True
+    radius: int = 7
+    sharpness: float = 40.0
+
+    def __post_init__(self):
+        _range("blur_radius", self.radius, 0, 32, integer=True)
+        _range("blur_sharpness", self.sharpness, 0, 1e4)
+
+
+@dataclass(frozen=True)
+class MSAASettings:
+    """Sample count name (the whitepaper's list) and the Sobel edge threshold."""
+
+    mode: str = "1"
+    edge_threshold: float = 0.02    # relative depth gradient; <= 0 disables the edge path
+
+    def __post_init__(self):
+        if str(self.mode) not in MSAA_MODES:
+            raise UserError(f"msaa must be one of {', '.join(MSAA_MODES)}, got {self.mode!r}")
+        _range("edge_threshold", self.edge_threshold, -1, 1e9)
+
+    @property
+    def samples(self) -> int:
+        return MSAA_MODES[str(self.mode)]
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Everything one frame needs besides the scene and camera."""
+
+    width: int = 1600
+    height: int = 1200
+    diffuse: bool = True            # "Show Diffuse"
+    debug_view: str | None = None
+    ao: AOSettings = field(default_factory=AOSettings)
+    hbao: HBAOSettings = field(default_factory=HBAOSettings)
+    raymarch: RayMarchSettings = field(default_factory=RayMarchSettings)
+    blur: BlurSettings = field(default_factory=BlurSettings)
+    msaa: MSAASettings = field(default_factory=MSAASettings)
+
+    def __post_init__(self):
+        _range("width", self.width, 1, 1 << 20, integer=True)
+        _range("height", self.height, 1, 1 << 20, integer=True)
+        if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
+            raise UserError(f"debug_view must be one of {', '.join(DEBUG_VIEWS)}, got {self.debug_view!r}")
+
+    @property
+    def size(self) -> tuple[int, int]:
+        return (self.width, self.height)
+
+    def with_overrides(self, **flat) -> "RenderSettings":
+        """A copy with settings replaced by flat name (`radius=1.0`, `quality="high"`)."""
+        return apply_flat(self, flat)
+
+
+# flat name -> (section attribute or None for RenderSettings itself, field name)
+FLAT_NAMES: dict[str, tuple[str | None, str]] = {
+    "width": (None, "width"), "height": (None, "height"), "diffuse": (None, "diffuse"),
+    "debug_view": (None, "debug_view"),
+    "technique": ("ao", "technique"), "radius": ("ao", "radius"), "radius_scale": ("ao", "radius_scale"),
+    "directions": ("ao", "directions"), "steps": ("ao", "steps"), "attenuation": ("ao", "attenuation"),
+    "contrast": ("ao", "contrast"), "seed": ("ao", "seed"), "half_res": ("ao", "half_res"),
+    "ao": ("ao", "enabled"),
+    "angle_bias": ("hbao", "angle_bias"), "quality": ("hbao", "quality"),
+    "rays_per_dir": ("raymarch", "rays_per_dir"),
+    "blur": ("blur", "enabled"), "blur_radius": ("blur", "radius"), "blur_sharpness": ("blur", "sharpness"),
+    "msaa": ("msaa", "mode"), "edge_threshold": ("msaa", "edge_threshold"),
+}
+
+
+def apply_flat(settings: RenderSettings, flat: dict) -> RenderSettings:
+    """Apply flat-named overrides; unknown names are a UserError."""
+    top, sections = {}, {}
+    for key, value in flat.items():
+        name = key.replace("-", "_")
+        if name == "size":
+            w, h = parse_size(value) if isinstance(value, str) else value
+            top["width"], top["height"] = int(w), int(h)
+            continue
+        if name == "no_blur":
+            name, value = "blur", not value
+        if name not in FLAT_NAMES:
+            raise UserError(f"unknown setting {key!r} (known: {', '.join(sorted(FLAT_NAMES))})")
+        sec, fname = FLAT_NAMES[name]
+        if name == "msaa":
+            value = str(value)
+        if sec is None:
+            top[fname] = value
+        else:
+            sections.setdefault(sec, {})[fname] = value
+    for sec, vals in sections.items():
+        top[sec] = replace(getattr(settings, sec), **vals)
+    return replace(settings, **top)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'1600x1200' -> (1600, 1200)."""
+    try:
+        w, h = (int(v) for v in str(text).lower().split("x"))
+    except ValueError:
+        raise UserError(f"size must look like WIDTHxHEIGHT, got {text!r}") from None
+    if w < 1 or h < 1:
+        raise UserError(f"size must be at least 1x1, got {text}")
+    return w, h
+
+
+def presets_dir() -> Path:
+    return Path(__file__).resolve().parent / "presets"
+
+
+def bundled_presets() -> dict[str, Path]:
+    return {p.stem: p for p in sorted(presets_dir().glob("*.toml"))}
+
+
+def load_preset(name_or_path: str) -> dict:
+    """Flat settings from a TOML preset (a bundled name such as `8x8`, or a path)."""
+    import tomllib
+
+    p = Path(name_or_path)
+    if not p.exists():
+        bundled = bundled_presets()
+        if name_or_path in bundled:
+            p = bundled[name_or_path]
+        else:
+            raise UserError(f"preset not found: {name_or_path} (bundled: {', '.join(bundled)})")
+    try:
+        data = tomllib.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise UserError(f"cannot read preset {p}: {exc}") from None
+    flat = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            raise UserError(f"preset {p.name}: use flat keys named like the flags, not tables ([{k}])")
+        flat[k.replace("-", "_")] = v
+    unknown = [k for k in flat if k not in FLAT_NAMES and k not in ("size", "no_blur")]
+    if unknown:
+        raise UserError(f"preset {p.name}: unknown setting(s) {', '.join(unknown)}")
+    return flat
