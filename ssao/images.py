@@ -1,0 +1,334 @@
+"""Image file I/O for the whole project, through OpenImageIO.
+
+Arrays are numpy, shaped ``H x W x C`` (row 0 is the top of the image).
+
+Reading (``read_image``) accepts anything OpenImageIO can read and always
+returns float32 values exactly as stored in the file, normalised the usual
+OIIO way (8-bit 255 -> 1.0, 16-bit 65535 -> 1.0, float stays float).  Alpha
+is *not* premultiplied on read and *not* un-premultiplied on write
+(``oiio:UnassociatedAlpha``), so what you write is what you read back.
+
+Writing (``write_image``) picks the pixel type from the extension:
+
+=============  ======================  =======================
+extension      float input             uint8 input
+=============  ======================  =======================
+``.png``       8-bit, round(v*255)     8-bit as is
+``.tif/.tiff`` 16-bit, round(v*65535)  8-bit as is
+``.exr``       32-bit float            32-bit float, v/255
+=============  ======================  =======================
+
+Float input to the 8/16-bit formats is clipped to [0, 1] first (NaN -> 0).
+Writes are atomic: the image goes to a hidden temporary file in the target
+folder, which is then renamed onto the target with ``os.replace``; if
+anything fails the temporary file is removed and an existing target is left
+untouched.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+import stat
+import sys
+import tempfile
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+import OpenImageIO as oiio
+
+from ssao.errors import UserError
+
+__all__ = [
+    "SUPPORTED_EXTENSIONS",
+    "read_image",
+    "read_image_with_channels",
+    "write_image",
+    "check_output_path",
+]
+
+#: Extensions ``write_image`` can produce (lower case; matching is
+#: case-insensitive).
+SUPPORTED_EXTENSIONS: tuple[str, ...] = (".png", ".exr", ".tif", ".tiff")
+
+_DEFAULT_CHANNEL_NAMES = {
+    1: ("Y",),
+    2: ("Y", "A"),
+    3: ("R", "G", "B"),
+    4: ("R", "G", "B", "A"),
+}
+
+
+def _oiio_error(obj=None) -> str:
+    """Fetch (and clear) the pending OIIO error message, as one line."""
+    msg = ""
+    if obj is not None:
+        try:
+            msg = obj.geterror()
+        except Exception:  # pragma: no cover - defensive
+            msg = ""
+    glob = oiio.geterror()
+    msg = " ".join((msg or glob).split()) or "unknown OpenImageIO error"
+    if len(msg) > 200:
+        msg = msg[:197].rstrip() + "..."
+    return msg
+
+
+def _extension(path: str) -> str:
+    return os.path.splitext(path)[1].lower()
+
+
+# --------------------------------------------------------------------------
+# reading
+# --------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def _native_stderr_held():
+    """Hold back what C libraries print to fd 2 (libpng does on corrupt files).
+
+    Yields a one-element list; set its item to True to drop the captured
+    text (the failure is reported through UserError instead), otherwise it
+    is replayed to stderr afterwards.
+    """
+    drop = [False]
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, AttributeError, ValueError):
+        yield drop
+        return
+    with tempfile.TemporaryFile() as buf:
+        os.dup2(buf.fileno(), 2)
+        try:
+            yield drop
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if not drop[0]:
+                buf.seek(0)
+                held = buf.read()
+                if held:
+                    try:
+                        sys.stderr.flush()
+                        os.write(2, held)
+                    except OSError:  # pragma: no cover - stderr gone
+                        pass
+
+
+def read_image_with_channels(path) -> tuple[np.ndarray, tuple[str, ...]]:
+    """Read the first subimage of ``path``.
+
+    Returns ``(pixels, channel_names)``: pixels is float32 ``H x W x C``
+    (C >= 1, row 0 = top), channel_names the names stored in the file.
+    Raises UserError for a missing, unreadable or unsupported file.
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise UserError(f"no such image file: {path}")
+    if os.path.isdir(path):
+        raise UserError(f"not an image file (it is a folder): {path}")
+    with _native_stderr_held() as drop:
+        try:
+            return _read(path)
+        except UserError:
+            drop[0] = True
+            raise
+
+
+def _read(path: str) -> tuple[np.ndarray, tuple[str, ...]]:
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    inp = oiio.ImageInput.open(path, config)
+    if inp is None:
+        raise UserError(f"cannot read image {path}: {_oiio_error()}")
+    try:
+        spec = inp.spec()
+        if spec.deep:
+            raise UserError(f"cannot read image {path}: deep images are not supported")
+        if spec.depth > 1:
+            raise UserError(f"cannot read image {path}: volume images are not supported")
+        if spec.nchannels < 1 or spec.width < 1 or spec.height < 1:
+            raise UserError(f"cannot read image {path}: image is empty")
+        pixels = inp.read_image(0, 0, 0, spec.nchannels, "float")
+        if pixels is None:
+            raise UserError(f"cannot read image {path}: {_oiio_error(inp)}")
+        names = tuple(spec.channelnames)
+    finally:
+        inp.close()
+    pixels = np.asarray(pixels, dtype=np.float32)
+    pixels = pixels.reshape(spec.height, spec.width, spec.nchannels)
+    return np.ascontiguousarray(pixels), names
+
+
+def read_image(path) -> np.ndarray:
+    """Read ``path`` as a float32 ``H x W x C`` array (row 0 = top).
+
+    Raises UserError (one-line message) for a missing, unreadable or
+    unsupported file.
+    """
+    return read_image_with_channels(path)[0]
+
+
+# --------------------------------------------------------------------------
+# writing
+# --------------------------------------------------------------------------
+
+
+def _check_extension(path: str) -> str:
+    ext = _extension(path)
+    if ext not in SUPPORTED_EXTENSIONS:
+        shown = ext or "(none)"
+        raise UserError(
+            f"unsupported output image format {shown!s} for {path} "
+            f"(use one of: {', '.join(SUPPORTED_EXTENSIONS)})"
+        )
+    return ext
+
+
+def _check_folder(path: str) -> str:
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise UserError(f"output folder does not exist: {folder}")
+    if os.path.isdir(path):
+        raise UserError(f"output path is a folder, not a file: {path}")
+    return folder
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        if os.path.exists(a) and os.path.exists(b):
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_output_path(path, *, inputs: Iterable = ()) -> None:
+    """Validate an output image path cheaply, before any work is done.
+
+    Checks that the extension is one of SUPPORTED_EXTENSIONS, that the
+    parent folder exists, that ``path`` is not a folder and that it is not
+    the same file as any of ``inputs``.  Raises UserError.
+    """
+    path = os.fspath(path)
+    _check_extension(path)
+    _check_folder(path)
+    for inp in inputs:
+        inp = os.fspath(inp)
+        if _same_file(path, inp):
+            raise UserError(f"output {path} would overwrite input {inp}")
+
+
+def _prepare_pixels(array: np.ndarray, ext: str) -> tuple[np.ndarray, str]:
+    """Convert ``array`` to the pixel data and OIIO type written for ``ext``."""
+    arr = np.asarray(array)
+    if arr.ndim == 2:
+        arr = arr[:, :, np.newaxis]
+    if arr.ndim != 3 or arr.shape[0] < 1 or arr.shape[1] < 1 or arr.shape[2] < 1:
+        raise ValueError(f"image array must be HxW or HxWxC with C >= 1, got shape {np.shape(array)}")
+    if arr.dtype == np.uint8:
+        if ext == ".exr":
+            return (arr.astype(np.float32) / np.float32(255.0)), "float"
+        return arr, "uint8"
+    if not np.issubdtype(arr.dtype, np.floating):
+        raise TypeError(f"image array must be float or uint8, got {arr.dtype}")
+    if ext == ".exr":
+        return arr.astype(np.float32), "float"
+    scale, dtype, oiio_type = {
+        ".png": (255.0, np.uint8, "uint8"),
+        ".tif": (65535.0, np.uint16, "uint16"),
+        ".tiff": (65535.0, np.uint16, "uint16"),
+    }[ext]
+    values = np.nan_to_num(arr.astype(np.float64), nan=0.0)
+    values = np.clip(values, 0.0, 1.0)
+    return np.rint(values * scale).astype(dtype), oiio_type
+
+
+def _temp_path(folder: str, name: str, ext: str) -> str:
+    """Reserve a fresh hidden temp file next to the target (O_EXCL)."""
+    for _ in range(100):
+        tmp = os.path.join(folder, f".{name}.{secrets.token_hex(6)}.tmp{ext}")
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise UserError(f"cannot write image into {folder}: {exc.strerror}") from None
+        os.close(fd)
+        return tmp
+    raise UserError(f"cannot create a temporary file in {folder}")  # pragma: no cover
+
+
+def _write_oiio(tmp: str, pixels: np.ndarray, oiio_type: str, names: Sequence[str], target: str) -> None:
+    height, width, nchannels = pixels.shape
+    spec = oiio.ImageSpec(width, height, nchannels, oiio_type)
+    spec.channelnames = tuple(names)
+    spec.alpha_channel = next((i for i, n in enumerate(names) if n in ("A", "alpha", "Alpha")), -1)
+    spec.attribute("oiio:UnassociatedAlpha", 1)
+    if oiio_type == "float":
+        spec.attribute("compression", "zip")
+    out = oiio.ImageOutput.create(tmp)
+    if out is None:
+        raise UserError(f"cannot write image {target}: {_oiio_error()}")
+    try:
+        if not out.open(tmp, spec):
+            raise UserError(f"cannot write image {target}: {_oiio_error(out)}")
+        ok = out.write_image(np.ascontiguousarray(pixels))
+        ok = out.close() and ok
+        if not ok:
+            raise UserError(f"cannot write image {target}: {_oiio_error(out)}")
+    finally:
+        # close() is idempotent in OIIO; make sure the file handle is released
+        try:
+            out.close()
+        except Exception:  # pragma: no cover - defensive
+            pass
+
+
+def write_image(path, array, *, channel_names: Sequence[str] | None = None) -> None:
+    """Write ``array`` to ``path`` atomically; the format follows the extension.
+
+    ``array`` is HxW or HxWxC, float (values in [0, 1] for PNG/TIFF) or
+    uint8.  ``channel_names`` defaults to Y / YA / RGB / RGBA by channel
+    count.  Raises UserError for an unsupported extension, a missing output
+    folder or a failed write (an existing ``path`` is then left untouched),
+    ValueError/TypeError for a badly shaped or typed array.
+    """
+    path = os.fspath(path)
+    ext = _check_extension(path)
+    folder = _check_folder(path)
+    pixels, oiio_type = _prepare_pixels(array, ext)
+    nchannels = pixels.shape[2]
+    if channel_names is None:
+        names = _DEFAULT_CHANNEL_NAMES.get(nchannels) or tuple(f"channel{i}" for i in range(nchannels))
+    else:
+        names = tuple(str(n) for n in channel_names)
+        if len(names) != nchannels:
+            raise ValueError(f"{len(names)} channel names given for a {nchannels}-channel image")
+
+    tmp = _temp_path(folder, os.path.basename(path), ext)
+    try:
+        _write_oiio(tmp, pixels, oiio_type, names, path)
+        try:
+            mode = stat.S_IMODE(os.stat(path).st_mode)
+        except OSError:
+            mode = None
+        if mode is not None:
+            os.chmod(tmp, mode)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        try:
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise UserError(f"cannot write image {path}: {exc.strerror}") from None
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
