@@ -79,17 +79,27 @@ def _positive_finite(text: str) -> float:
     return value
 
 
-def _usage_error(parser: argparse.ArgumentParser):
+def _make_usage_errors_exit_3(parser: argparse.ArgumentParser) -> None:
     """Usage errors of this subcommand: one ``error:`` line, exit 3.
 
-    argparse's default exit status 2 would read as FAIL.  Errors the
-    top-level parser detects (unknown options) are outside this reach.
+    argparse's default exit status 2 would read as FAIL.  Unknown
+    arguments are normally reported by the top-level parser (exit 2), so
+    they are caught here, in the subcommand's own parse.
     """
 
     def error(message: str):
         parser.exit(EXIT_BAD_INPUT, f"error: {message} (see: {parser.prog} --help)\n")
 
-    return error
+    parse_known_args = parser.parse_known_args
+
+    def parse_known_args_strict(args=None, namespace=None):
+        namespace, extras = parse_known_args(args, namespace)
+        if extras:
+            error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace, extras
+
+    parser.error = error
+    parser.parse_known_args = parse_known_args_strict
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -101,7 +111,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.error = _usage_error(p)
+    _make_usage_errors_exit_3(p)
     p.add_argument("image_a", metavar="A", help="first image (e.g. the new render)")
     p.add_argument("image_b", metavar="B", help="second image (e.g. the reference)")
     g = p.add_argument_group("thresholds (as idiff)")

@@ -271,6 +271,9 @@ def test_cli_usage_errors_exit_3(capsys, files):
     _assert_one_error_line(*run_cli(capsys, files["a"], files["b"], "--failpercent", "120"))
     _assert_one_error_line(*run_cli(capsys, files["a"], files["b"], "--scale", "0"))
     _assert_one_error_line(*run_cli(capsys, files["a"]))
+    code, out, err = run_cli(capsys, files["a"], files["b"], "--bogus")
+    _assert_one_error_line(code, out, err)
+    assert "--bogus" in err
 
 
 def test_cli_json(capsys, files):
@@ -324,7 +327,19 @@ def test_register_contract():
     assert "exit codes" in help_text and "3  bad input" in help_text
 
 
-@pytest.mark.skipif(not (REPO / "ssao" / "__main__.py").exists(), reason="no ssao/__main__.py yet")
+def _entry_point_ready() -> bool:
+    if not (REPO / "ssao" / "__main__.py").exists():
+        return False
+    try:
+        from ssao.cli import main as cli_main
+
+        cli_main.build_parser()
+    except ImportError:  # sibling subcommands not written yet
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _entry_point_ready(), reason="`python -m ssao` not complete yet")
 def test_cli_entry_point_subprocess(files):
     proc = subprocess.run(
         [sys.executable, "-m", "ssao", "diff", str(files["a"]), str(files["b"]), "--json"],
