@@ -4,6 +4,7 @@ plus per-pass GPU times."""
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -193,9 +194,14 @@ class Renderer:
             with q:  # llvmpipe reports garbage for a query object's first use
                 pass
             _ = q.elapsed
+        t0 = time.perf_counter()
         with q:
             fn()
-        timings[name] = q.elapsed / 1e6
+        ns = q.elapsed
+        if ns >= 0xFFFFFFFF:  # llvmpipe: invalid result when the draw JIT-compiles; use wall time
+            self.ctx.finish()
+            ns = (time.perf_counter() - t0) * 1e9
+        timings[name] = ns / 1e6
 
     # --- rendering ----------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,

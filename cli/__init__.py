@@ -1,0 +1,1 @@
+"""The `ssao` command line (installed as the package ssao.cli)."""

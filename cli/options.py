@@ -1,0 +1,119 @@
+"""Rendering flags shared by every command that renders (render, watch, bench, compare)."""
+from __future__ import annotations
+
+import argparse
+
+from ssao.settings import (AOSettings, BlurSettings, DEBUG_VIEWS, HBAOSettings, MSAA_MODES, MSAASettings,
+                           QUALITIES, RayMarchSettings, RenderSettings, TECHNIQUES)
+
+_AO, _HB, _RM, _BL, _MS, _R = AOSettings(), HBAOSettings(), RayMarchSettings(), BlurSettings(), MSAASettings(), RenderSettings()
+
+
+def _floats(n):
+    def parse(text):
+        try:
+            vals = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {n} comma-separated numbers, got {text!r}") from None
+        if len(vals) != n:
+            raise argparse.ArgumentTypeError(f"expected {n} comma-separated numbers, got {text!r}")
+        return vals
+    return parse
+
+
+def add_scene_argument(p) -> None:
+    p.add_argument("scene", nargs="?", default="nave",
+                   help="bundled scene name (see `ssao scenes`) or a .gltf/.glb/.obj/.ply/.stl path (default: nave)")
+
+
+def add_gl_options(p) -> None:
+    g = p.add_argument_group("GL")
+    g.add_argument("--backend", choices=("auto", "egl", "osmesa"), default="auto",
+                   help="GL platform (default: auto = EGL, then OSMesa)")
+    g.add_argument("--device", type=int, default=None, metavar="N", help="EGL device index (default: first)")
+    g.add_argument("--glsl-dir", default=None, metavar="DIR", help="load shaders from DIR instead of the bundled ones")
+
+
+def add_render_options(p, *, size_default: str = "1600x1200") -> None:
+    """Flags for settings. Each defaults to None so a preset can fill it; the help text
+    shows the built-in default."""
+    add_gl_options(p)
+    g = p.add_argument_group("frame")
+    g.add_argument("--size", default=None, metavar="WxH", help=f"image size (default: {size_default})")
+    g.add_argument("--msaa", default=None, choices=list(MSAA_MODES),
+                   help="MSAA mode; 8 and 16 are coverage modes with 4 colour samples, 8q/16q have 8/16 "
+                        f"(default: {_MS.mode})")
+    g.add_argument("--edge-threshold", type=float, default=None, metavar="T",
+                   help=f"Sobel edge threshold on relative depth for the MSAA edge path; 0 disables it (default: {_MS.edge_threshold})")
+    g.add_argument("--diffuse", dest="diffuse", action="store_true", default=None,
+                   help="shaded green colour (default; the whitepaper's Show Diffuse)")
+    g.add_argument("--no-diffuse", dest="diffuse", action="store_false", help="uniform white colour")
+    g.add_argument("--debug-view", default=None, choices=DEBUG_VIEWS,
+                   help="write this intermediate buffer instead of the composite")
+    g.add_argument("--preset", default=None, metavar="FILE",
+                   help="TOML preset with the flags' names (bundled: 6x6, 8x8, 12x6, 16x8); flags override it")
+    c = p.add_argument_group("camera")
+    c.add_argument("--orbit", type=_floats(2), default=(0.0, 0.0), metavar="YAW,PITCH",
+                   help="orbit the camera about the scene centre, degrees (default: 0,0)")
+    c.add_argument("--zoom", type=float, default=1.0, metavar="F", help="zoom toward the centre by F (default: 1)")
+    c.add_argument("--translate", type=_floats(3), default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
+                   help="move the model along X, Y, Z in world units (default: 0,0,0)")
+    c.add_argument("--fovy", type=float, default=None, metavar="DEG",
+                   help="vertical field of view in degrees (default: the file's camera, else 60)")
+    a = p.add_argument_group("ambient occlusion")
+    a.add_argument("--technique", default=None, choices=TECHNIQUES, help=f"AO engine (default: {_AO.technique})")
+    a.add_argument("--ao", dest="ao", action="store_true", default=None, help="compute AO (default; Show AO)")
+    a.add_argument("--no-ao", dest="ao", action="store_false", help="skip AO: the composite is the colour")
+    a.add_argument("--quality", default=None, choices=QUALITIES,
+                   help=f"HBAO mode; low uses no normals (default: {_HB.quality})")
+    a.add_argument("--radius", type=float, default=None, metavar="R",
+                   help="AO radius in world units (default: radius scale x 5%% of the scene's bounding-box diagonal)")
+    a.add_argument("--radius-scale", type=float, default=None, metavar="S",
+                   help=f"multiplier on the radius (default: {_AO.radius_scale})")
+    a.add_argument("--angle-bias", type=float, default=None, metavar="DEG",
+                   help=f"HBAO angle bias, 0..60 degrees (default: {_HB.angle_bias})")
+    a.add_argument("--directions", type=int, default=None, metavar="N",
+                   help=f"directions, 1..32 (default: {_AO.directions})")
+    a.add_argument("--steps", type=int, default=None, metavar="N",
+                   help=f"steps per direction (HBAO: the maximum) or per ray (ray-march), 1..64 (default: {_AO.steps})")
+    a.add_argument("--rays-per-dir", type=int, default=None, metavar="N",
+                   help=f"ray-march elevations per direction, 1..32 (default: {_RM.rays_per_dir})")
+    a.add_argument("--attenuation", type=float, default=None, metavar="W0",
+                   help=f"attenuation W0 of the falloff 1 - W0 r^2/R^2, 0..1 (default: {_AO.attenuation})")
+    a.add_argument("--contrast", type=float, default=None, metavar="C", help=f"AO contrast (default: {_AO.contrast})")
+    a.add_argument("--seed", type=int, default=None, metavar="N", help=f"seed of the per-pixel jitter (default: {_AO.seed})")
+    a.add_argument("--half-res", dest="half_res", action="store_true", default=None,
+                   help="compute AO at half resolution, blur at full resolution (default: off)")
+    a.add_argument("--full-res", dest="half_res", action="store_false", help="compute AO at full resolution")
+    b = p.add_argument_group("blur")
+    b.add_argument("--blur-radius", type=int, default=None, metavar="PX",
+                   help=f"cross bilateral kernel half-width; 7 is the whitepaper's 15x15, 0..32 (default: {_BL.radius})")
+    b.add_argument("--blur-sharpness", type=float, default=None, metavar="S",
+                   help=f"depth sharpness; 0 is a pure Gaussian (default: {_BL.sharpness})")
+    b.add_argument("--no-blur", dest="blur", action="store_false", default=None, help="skip the blur")
+    b.add_argument("--blur", dest="blur", action="store_true", help="blur the AO (default)")
+
+
+_FLAT_FROM_ARGS = ("msaa", "edge_threshold", "diffuse", "debug_view", "technique", "ao", "quality", "radius",
+                   "radius_scale", "angle_bias", "directions", "steps", "rays_per_dir", "attenuation", "contrast",
+                   "seed", "half_res", "blur_radius", "blur_sharpness", "blur")
+
+
+def settings_from_args(args, *, size_default: str = "1600x1200") -> RenderSettings:
+    """Defaults < preset < flags."""
+    from ssao.settings import apply_flat, load_preset
+
+    flat = {"size": size_default}
+    if getattr(args, "preset", None):
+        flat.update(load_preset(args.preset))
+    for name in _FLAT_FROM_ARGS:
+        v = getattr(args, name, None)
+        if v is not None:
+            flat[name] = v
+    if getattr(args, "size", None):
+        flat["size"] = args.size
+    return apply_flat(RenderSettings(), flat)
+
+
+def camera_controls(args) -> dict:
+    return {"orbit": tuple(args.orbit), "zoom": args.zoom, "fovy": args.fovy, "translate": tuple(args.translate)}

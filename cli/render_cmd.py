@@ -1,0 +1,80 @@
+"""`ssao render [SCENE] -o OUT`."""
+from __future__ import annotations
+
+import json
+import sys
+
+from .options import add_render_options, add_scene_argument, camera_controls, settings_from_args
+
+AOV_FLAGS = ("ao", "depth", "normal", "color")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("render", help="render a scene with ambient occlusion",
+                       description="Render a glTF scene (or OBJ/PLY/STL) with horizon-based ambient occlusion. "
+                                   "Outputs: .png (8-bit), .exr (float), .tif (16-bit), written atomically.")
+    add_scene_argument(p)
+    p.add_argument("-o", "--output", default=None, metavar="OUT",
+                   help="output image (default: SCENE-NAME.png in the current folder)")
+    for k in AOV_FLAGS:
+        what = {"ao": "final AO buffer, 1 = unoccluded (float in EXR, 8-bit in PNG)",
+                "depth": "linear eye depth (raw in EXR, 0 = background; scaled to [0,1] in PNG)",
+                "normal": "eye-space normals (raw in EXR; n*0.5+0.5 in PNG)",
+                "color": "Scene3D colour before AO"}[k]
+        p.add_argument(f"--{k}-out", default=None, metavar="PATH", help=f"also write the {what}")
+    p.add_argument("--timings", action="store_true", help="print per-pass GPU times")
+    p.add_argument("--json", action="store_true", help="print a JSON summary (outputs, timings, camera) on stdout")
+    add_render_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from ssao import images
+    from ssao.errors import UserError
+    from ssao.outputs import aov, debug_view
+    from ssao.pipeline import Renderer, scene_camera
+    from ssao.scene import load_scene, resolve_scene_path
+
+    settings = settings_from_args(args)
+    scene_path = resolve_scene_path(args.scene)
+    output = args.output or f"{scene_path.stem}.png"
+    outs = {"output": output}
+    outs.update({k: getattr(args, f"{k}_out") for k in AOV_FLAGS if getattr(args, f"{k}_out")})
+    seen = {}
+    for key, path in outs.items():
+        images.check_output_path(path, inputs=[scene_path])
+        rp = str(Path(path).resolve())
+        if rp in seen:
+            raise UserError(f"the same path is given for two outputs: {path}")
+        seen[rp] = key
+    scene = load_scene(scene_path)
+    scene, camera = scene_camera(scene, **camera_controls(args))
+    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as renderer:
+        frame = renderer.render(scene, camera, settings)
+    main_img = debug_view(frame, settings.debug_view) if settings.debug_view else frame.color
+    images.write_image(output, main_img)
+    for k in AOV_FLAGS:
+        path = getattr(args, f"{k}_out")
+        if path:
+            images.write_image(path, aov(frame, k, path))
+    if args.json:
+        print(json.dumps({
+            "outputs": outs, "size": list(settings.size), "timings_ms": frame.timings,
+            "radius": frame.radius, "camera": {"kind": camera.kind, "pose": camera.pose.tolist(),
+                                               "znear": camera.znear, "zfar": camera.zfar},
+        }, indent=2))
+    else:
+        if args.timings:
+            print_timings(frame.timings)
+        print(output)
+    return 0
+
+
+def print_timings(timings: dict, file=sys.stdout) -> None:
+    total = sum(timings.values())
+    print(f"{'pass':<12} {'ms':>9}", file=file)
+    for name, ms in timings.items():
+        print(f"{name:<12} {ms:>9.3f}", file=file)
+    print(f"{'total':<12} {total:>9.3f}", file=file)

@@ -1,0 +1,56 @@
+"""Turning a Frame into the images users write: the composite, AOVs and debug views."""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import UserError
+
+
+def depth_display(depth: np.ndarray) -> np.ndarray:
+    """Linear depth scaled to [0, 1] by the farthest surface; background 0."""
+    fg = depth > 0
+    far = float(depth[fg].max()) if fg.any() else 1.0
+    return np.where(fg, depth / far, 0.0).astype(np.float32)
+
+
+def normal_display(normal: np.ndarray, background: np.ndarray) -> np.ndarray:
+    out = (normal * 0.5 + 0.5).astype(np.float32)
+    out[background] = 0.0
+    return out
+
+
+def debug_view(frame, name: str) -> np.ndarray:
+    """The intermediate buffer named by --debug-view."""
+    if name == "color":
+        return frame.scene_color
+    if name == "depth":
+        return depth_display(frame.depth)
+    if name == "normals":
+        return normal_display(frame.normal, frame.background)
+    if name == "ao":
+        return frame.ao
+    if name == "ao-raw":
+        if frame.ao_raw is None:
+            raise UserError("--debug-view ao-raw needs AO: drop --no-ao / --technique none")
+        return frame.ao_raw
+    if name == "edges":
+        edges = getattr(frame, "edges", None)
+        if edges is None:
+            raise UserError("--debug-view edges needs MSAA (--msaa 2 or more) and --edge-threshold > 0")
+        return edges
+    raise UserError(f"unknown debug view {name!r}")
+
+
+def aov(frame, kind: str, path: str) -> np.ndarray:
+    """An AOV for --ao-out / --depth-out / --normal-out / --color-out. Float formats (EXR)
+    get raw values; display formats get a [0, 1] mapping."""
+    is_float = str(path).lower().endswith(".exr")
+    if kind == "ao":
+        return frame.ao
+    if kind == "color":
+        return frame.scene_color
+    if kind == "depth":
+        return frame.depth if is_float else depth_display(frame.depth)
+    if kind == "normal":
+        return frame.normal if is_float else normal_display(frame.normal, frame.background)
+    raise ValueError(kind)
