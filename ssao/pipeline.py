@@ -155,7 +155,9 @@ class Renderer:
         return t
 
     def _ensure_mesh(self, scene: Scene):
-        key = id(scene)
+        # Keyed on the program too: a shader reload replaces it and the VAO must follow.
+        prog = self.lib.get(scene3d_pass.SPEC)
+        key = (id(scene), id(prog))
         if key == self._mesh_key:
             return self._mesh
         self._release_mesh()
@@ -166,7 +168,6 @@ class Renderer:
             base += len(pos)
         vbo = self.ctx.buffer(np.concatenate(positions).astype("f4").tobytes())
         ibo = self.ctx.buffer(np.concatenate(indices).astype("u4").tobytes())
-        prog = self.lib.get(scene3d_pass.SPEC)
         vao = self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
         self._mesh, self._mesh_key = (vao, vbo, ibo, scene), key
         return self._mesh
