@@ -19,10 +19,18 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors are bad input too: one `error:` line and exit 2 (`--help` shows usage)."""
+
+    def error(self, message):
+        print(f"error: {self.prog}: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import diff_cmd, info_cmd, render_cmd, scenes_cmd
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ssao",
         description="Horizon-based screen-space ambient occlusion (Bavoil & Sainz 2008) for glTF scenes, headless.",
     )

@@ -131,5 +131,5 @@ def fit_clip_planes(cam: Camera, bounds) -> Camera:
     if cam.is_ortho:
         near = max(float(depth.min()) - 1e-3 * diag, 1e-4 * diag)
     else:
-        near = max(float(depth.min()) * 0.99, far * 1e-4)
+        near = max(float(depth.min()) * 0.99, far * 1e-3)
     return replace(cam, znear=near, zfar=far)

@@ -1,0 +1,241 @@
+"""Rendering core (Scene3D, resolve, scene loading, CLI errors), checked against geometry and
+against an independent renderer."""
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import plane_scene, run_cli
+from ssao.camera import Camera, look_at
+from ssao.pipeline import scene_camera
+from ssao.scene import from_arrays, load_scene
+from ssao.settings import RenderSettings
+
+SMALL = RenderSettings(width=160, height=120)
+
+
+def test_plane_head_on_has_constant_depth_equal_to_distance(renderer):
+    scene = plane_scene(distance=5.0)
+    _, cam = scene_camera(scene, scene.camera)
+    f = renderer.render(scene, cam, SMALL, technique="none")
+    assert f.depth.shape == (120, 160)
+    assert np.all(f.background == False)  # noqa: E712
+    np.testing.assert_allclose(f.depth, 5.0, rtol=1e-5)
+    # The normal of a plane facing the camera points straight at it.
+    np.testing.assert_allclose(f.normal[60, 80], [0, 0, 1], atol=0.02)
+
+
+def test_sphere_centre_normal_points_at_camera(renderer):
+    import trimesh
+
+    m = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+    eye = np.array([0.3, 0.2, 4.0])
+    centre = np.array([0.3, 0.2, 0.0])  # the camera looks at the sphere through its centre...
+    m.apply_translation(centre)
+    scene = from_arrays(m.vertices, m.faces, "sphere", Camera(pose=look_at(eye, centre)))
+    _, cam = scene_camera(scene, scene.camera)
+    f = renderer.render(scene, cam, SMALL, technique="none")
+    n = f.normal[59:61, 79:81].reshape(-1, 3).mean(axis=0)
+    n /= np.linalg.norm(n)
+    assert n[2] > 0.995, n  # ... so the normal at the image centre faces +Z (toward the eye)
+    # and the depth there is distance to the sphere's front: 4 - 1.
+    assert abs(float(f.depth[59:61, 79:81].mean()) - 3.0) < 0.01
+
+
+def _write_child_node_scene(path):
+    from ssao.gltf_writer import Mesh, Node, PerspectiveCamera, write_gltf
+
+    pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float32)
+    idx = np.array([[0, 1, 2], [0, 2, 3]])
+    # Parent moves by (0, 0, -10); child rotates 90 degrees about +Y and scales by 2:
+    # the unit quad's local +X edge lands on world -Z.
+    s = math.sqrt(0.5)
+    child = Node("child", mesh=Mesh("quad", pos, idx), rotation=(0, s, 0, s), scale=(2, 2, 2))
+    parent = Node("parent", children=[child], translation=(0, 0, -10))
+    cam = Node("cam", camera=PerspectiveCamera(yfov=math.radians(50), znear=0.1), translation=(6, 0, -10),
+               rotation=(0, s, 0, s))  # at +X of the quad, looking down -X
+    write_gltf(path, [parent, cam])
+
+
+def test_gltf_rotated_scaled_child_lands_where_expected(tmp_path, renderer):
+    path = tmp_path / "child.glb"
+    _write_child_node_scene(path)
+    scene = load_scene(path)
+    pos = np.concatenate([m[1] for m in scene.meshes])
+    # Local (x, y, 0) -> rotate about Y by 90 deg: (0, y, -x) -> scale 2 -> translate.
+    assert np.allclose(sorted(set(np.round(pos[:, 0], 5))), [0.0])
+    np.testing.assert_allclose(pos[:, 1].min(), -2)
+    np.testing.assert_allclose([pos[:, 2].min(), pos[:, 2].max()], [-12, -8], atol=1e-6)
+    # The file's camera sits at x = 6 looking down -X at the quad (now in the x = 0 plane).
+    _, cam = scene_camera(scene)
+    np.testing.assert_allclose(cam.pose[:3, 3], [6, 0, -10], atol=1e-6)
+    f = renderer.render(scene, cam, SMALL, technique="none")
+    assert abs(float(f.depth[60, 80]) - 6.0) < 1e-4
+    assert f.background[2, 2]  # the 4x4 quad at distance 6 does not cover the corner
+
+
+def test_msaa4_resolved_depth_equals_single_sample_away_from_edges(renderer):
+    scene = load_scene("room")
+    scene, cam = scene_camera(scene)
+    f1 = renderer.render(scene, cam, SMALL, technique="none")
+    d1, n1 = f1.depth, f1.normal
+    d4 = renderer.render(scene, cam, SMALL, technique="none", msaa="4").depth
+    # Away from edges and creases: the 3x3 neighbourhood has smooth depth and one normal.
+    pad = np.pad(d1, 1, mode="edge")
+    npad = np.pad(n1, ((1, 1), (1, 1), (0, 0)), mode="edge")
+    nb = np.stack([pad[1 + dy:121 + dy, 1 + dx:161 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    nn = np.stack([npad[1 + dy:121 + dy, 1 + dx:161 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    flat = np.abs(nn - n1).max(axis=(0, 3)) < 0.02
+    interior = (np.abs(nb - d1).max(axis=0) < 0.02 * np.maximum(d1, 1e-6)) & (d1 > 0) & flat
+    assert interior.mean() > 0.8
+    np.testing.assert_allclose(d4[interior], d1[interior], rtol=2e-3)
+
+
+def _fronto_parallel_scene(path):
+    """Quads at several depths, all facing a rotated camera: depth is constant on each, so a
+    sub-pixel difference in where the two renderers sample cannot change it."""
+    from ssao.gltf_writer import Mesh, Node, write_gltf
+
+    pose = look_at((2.0, 1.0, 3.0), (0.0, 0.0, -4.0))
+    right, up, back = pose[:3, 0], pose[:3, 1], pose[:3, 2]
+    eye = pose[:3, 3]
+    nodes = []
+    for k, (dist, sx, sy, half) in enumerate([(9.0, 0.0, 0.0, 8.0), (6.0, -1.0, 0.5, 0.8), (4.0, 0.8, -0.4, 0.5),
+                                              (3.0, -0.3, -0.5, 0.3), (7.5, 1.5, 1.2, 0.9)]):
+        c = eye - back * dist + right * sx + up * sy
+        quad = np.array([c + (-right - up) * half, c + (right - up) * half, c + (right + up) * half,
+                         c + (-right + up) * half], dtype=np.float32)
+        nodes.append(Node(f"q{k}", mesh=Mesh(f"q{k}", quad, np.array([[0, 1, 2], [0, 2, 3]]))))
+    write_gltf(path, nodes)
+    return Camera(pose=pose, yfov=math.radians(55))
+
+
+def test_depth_agrees_with_pyrender(tmp_path, renderer):
+    pytest.importorskip("pyrender")
+    path = tmp_path / "quads.glb"
+    cam0 = _fronto_parallel_scene(path)
+    scene, cam = scene_camera(load_scene(path), cam0)
+    w, h = 160, 120
+    ours = renderer.render(scene, cam, RenderSettings(width=w, height=h), technique="none").depth
+    out = tmp_path / "pr.npy"
+    pose = ",".join(repr(float(v)) for v in cam.pose.flatten())
+    cmd = [sys.executable, str(Path(__file__).with_name("pyrender_depth.py")), str(path), str(w), str(h),
+           str(out), repr(cam.yfov), repr(cam.znear), repr(cam.zfar), pose]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    theirs = np.load(out)
+    assert ((ours > 0) != (theirs > 0)).mean() < 0.02  # same coverage, up to silhouettes
+    # Pixels whose 3x3 neighbourhood lies on one quad in both renders.
+    def interior(d):
+        pad = np.pad(d, 1, mode="edge")
+        nb = np.stack([pad[1 + dy:h + 1 + dy, 1 + dx:w + 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+        return (np.abs(nb - d).max(axis=0) < 1e-3 * np.maximum(d, 1e-6)) & (d > 0)
+    both = interior(ours) & interior(theirs)
+    assert both.mean() > 0.8
+    assert len(np.unique(np.round(ours[both], 2))) >= 5  # every quad is seen
+    rel = np.abs(ours[both] - theirs[both]) / theirs[both]
+    assert rel.max() < 1e-3, rel.max()
+
+
+def test_depth_on_tilted_floor_matches_ray_intersection(renderer):
+    """Our depth against an analytic ray-plane intersection on the room's floor (y = 0)."""
+    scene, cam = scene_camera(load_scene("room"))
+    w, h = 160, 120
+    d = renderer.render(scene, cam, RenderSettings(width=w, height=h), technique="none").depth
+    proj = cam.projection(w / h)
+    for x, y in [(80, 110), (10, 115), (150, 100)]:
+        ndc = np.array([(x + 0.5) / w * 2 - 1, 1 - (y + 0.5) / h * 2])
+        ray = cam.pose[:3, :3] @ np.array([ndc[0] / proj[0, 0], ndc[1] / proj[1, 1], -1.0])
+        depth = -cam.pose[1, 3] / ray[1]  # eye-space ray has z = -1: lambda is the depth
+        assert abs(d[y, x] - depth) < 1e-4 * depth
+
+
+def test_egl_and_osmesa_agree():
+    from ssao.pipeline import Renderer
+
+    scene, cam = scene_camera(load_scene("spheres"))
+    frames = {}
+    for backend in ("egl", "osmesa"):
+        with Renderer(backend=backend) as r:
+            assert "llvmpipe" in r.ctx.info["GL_RENDERER"] or backend == "egl"
+            frames[backend] = r.render(scene, cam, RenderSettings(width=96, height=72))
+    a, b = frames["egl"], frames["osmesa"]
+    np.testing.assert_allclose(a.depth, b.depth, rtol=1e-6)
+    assert np.abs(a.color - b.color).max() <= 1 / 255 + 1e-6
+
+
+def test_render_cli_writes_image(tmp_path):
+    out = tmp_path / "r.png"
+    r = run_cli("render", "spheres", "-o", out, "--size", "64x48", "--ao-out", tmp_path / "ao.exr",
+                "--depth-out", tmp_path / "d.exr", "--normal-out", tmp_path / "n.png", "--color-out", tmp_path / "c.png")
+    assert r.returncode == 0, r.stderr
+    from ssao.images import read_image
+
+    img = read_image(out)
+    assert img.shape[:2] == (48, 64)
+    ao = read_image(tmp_path / "ao.exr")
+    assert ao.dtype == np.float32 and 0.0 <= ao.min() and ao.max() <= 1.0 and ao.min() < 0.99
+    d = read_image(tmp_path / "d.exr")
+    assert d.max() > 0 and (d == 0).any()  # surfaces and background
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["render", "/nonexistent/x.glb"], "not found"),
+    (["render", "NOTASCENE_PATH.txt"], "not found"),
+    (["render", "spheres", "--msaa", "8q"], "supports"),
+    (["render", "spheres", "--msaa", "3"], "invalid choice"),
+    (["render", "spheres", "--size", "0x100"], "size"),
+    (["render", "spheres", "--size", "20000x100"], "GL_MAX_TEXTURE_SIZE"),
+    (["render", "spheres", "--directions", "0"], "directions"),
+])
+def test_bad_input_exit_2_one_line(tmp_path, args, needle):
+    out = tmp_path / "o.png"
+    r = run_cli(*args, "-o", out)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and (lines[0].startswith("error:") or "usage" in r.stderr), r.stderr
+    assert needle in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+def test_not_gltf_file_is_error(tmp_path):
+    bad = tmp_path / "bad.glb"
+    bad.write_bytes(b"this is not a glTF file at all")
+    r = run_cli("render", bad, "-o", tmp_path / "o.png")
+    assert r.returncode == 2 and r.stderr.startswith("error:") and len(r.stderr.strip().splitlines()) == 1
+    bad2 = tmp_path / "bad.gltf"
+    bad2.write_text("{not json")
+    r = run_cli("render", bad2, "-o", tmp_path / "o.png")
+    assert r.returncode == 2 and r.stderr.startswith("error:")
+
+
+def test_info_prints_capabilities():
+    r = run_cli("info")
+    assert r.returncode == 0
+    for key in ("renderer", "gl_version", "max_samples", "max_texture_size", "timer_query", "compute_shader"):
+        assert key in r.stdout
+
+
+def test_scenes_lists_bundled():
+    r = run_cli("scenes")
+    assert r.returncode == 0
+    for name in ("nave", "room", "spheres", "thin"):
+        assert name in r.stdout
+
+
+def test_orbit_pitch_raises_camera():
+    scene = load_scene("room")
+    _, c0 = scene_camera(scene)
+    _, c1 = scene_camera(scene, orbit=(0.0, 20.0))
+    assert c1.pose[1, 3] > c0.pose[1, 3]
+    d0 = np.linalg.norm(c0.pose[:3, 3] - scene.centre)
+    d1 = np.linalg.norm(c1.pose[:3, 3] - scene.centre)
+    assert abs(d0 - d1) < 1e-6 * d0  # orbit keeps the distance
+    _, cz = scene_camera(scene, zoom=2.0)
+    assert abs(np.linalg.norm(cz.pose[:3, 3] - scene.centre) - d0 / 2) < 1e-6 * d0
