@@ -46,8 +46,12 @@ void main() {
                 if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, u_full_size))) break;
                 if (q == p) continue;
                 float zb = fetch_depth(u_depth, q);
-                if (zb <= 0.0 || zb >= X.z * (1.0 - 1e-4)) continue;
+                if (zb <= 0.0 || zb >= X.z) continue;
                 vec3 S = view_pos(vec2(q), zb);
+                // X must lie behind the surface's own plane at the texel read: texel snapping
+                // on a sloped surface would otherwise report false hits near P.
+                vec3 Ns = to_pd_normal(texelFetch(u_normal, q, 0).xyz);
+                if (dot(X - S, Ns) >= 0.0) continue;
                 if (dot(S - P, S - P) < u_radius * u_radius) {
                     occlusion += 1.0 - u_attenuation * l / u_radius;
                     break;
