@@ -4,22 +4,24 @@
 // with dz relative to the centre depth so one sharpness works at any scene scale.
 // A half-res AO input is read at the full-res pixel it was computed for, so the weights
 // compare the depths that each AO value belongs to.
-// Compile-time: KERNEL_RADIUS.
+// Under MSAA (MSAA_SAMPLES > 1), edge pixels are blurred once per sample against that
+// sample's own depth and the results averaged: fewer halos along silhouettes.
+// Compile-time: KERNEL_RADIUS, MSAA_SAMPLES.
 uniform sampler2D u_ao;
-uniform sampler2D u_depth;     // full-res linear depth
+uniform sampler2D u_depth;     // full-res linear depth (resolved)
 uniform ivec2 u_direction;     // (1, 0) or (0, 1)
 uniform int u_ao_scale;        // full-res pixels per AO texel of u_ao
 uniform float u_sharpness;
 uniform float u_falloff;       // 1 / (2 sigma^2)
+#if MSAA_SAMPLES > 1
+uniform sampler2DMS u_depth_ms;
+uniform sampler2D u_edges;
+#endif
 
 layout(location = 0) out float o_ao;
 
-void main() {
-    ivec2 size = textureSize(u_depth, 0);
-    ivec2 ao_size = textureSize(u_ao, 0);
-    ivec2 p = ivec2(gl_FragCoord.xy);
-    float zc = texelFetch(u_depth, p, 0).r;
-    if (zc <= 0.0) { o_ao = 1.0; return; }
+float blur_at(ivec2 p, float zc, ivec2 size, ivec2 ao_size) {
+    if (zc <= 0.0) return 1.0;  // background (or a background sample): unoccluded
     float sum = 0.0, wsum = 0.0;
     for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
         ivec2 q = p + u_direction * r;
@@ -32,5 +34,21 @@ void main() {
         sum += w * texelFetch(u_ao, a, 0).r;
         wsum += w;
     }
-    o_ao = wsum > 0.0 ? sum / wsum : 1.0;
+    return wsum > 0.0 ? sum / wsum : 1.0;
+}
+
+void main() {
+    ivec2 size = textureSize(u_depth, 0);
+    ivec2 ao_size = textureSize(u_ao, 0);
+    ivec2 p = ivec2(gl_FragCoord.xy);
+#if MSAA_SAMPLES > 1
+    if (texelFetch(u_edges, p, 0).r > 0.5) {
+        float acc = 0.0;
+        for (int i = 0; i < MSAA_SAMPLES; ++i)
+            acc += blur_at(p, texelFetch(u_depth_ms, p, i).r, size, ao_size);
+        o_ao = acc / float(MSAA_SAMPLES);
+        return;
+    }
+#endif
+    o_ao = blur_at(p, texelFetch(u_depth, p, 0).r, size, ao_size);
 }

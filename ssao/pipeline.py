@@ -12,10 +12,8 @@ import numpy as np
 from . import constants
 from .camera import Camera, apply_controls, fit_clip_planes, frame_bounds
 from .errors import UserError
-from .passes import blur as blur_pass
+from .ao_stage import AOStage
 from .passes import composite as composite_pass
-from .passes import hbao as hbao_pass
-from .passes import raymarch as raymarch_pass
 from .passes import resolve as resolve_pass
 from .passes import scene3d as scene3d_pass
 from .scene import Scene
@@ -36,6 +34,7 @@ class Frame:
     normal: np.ndarray         # (H, W, 3) float32 eye-space (GL convention: +z toward the camera)
     ao: np.ndarray             # (H, W) float32 final AO, 1 = unoccluded
     ao_raw: np.ndarray | None  # AO before blur, at AO resolution
+    edges: np.ndarray | None = None  # MSAA edge mask (1 = edge), when the edge path ran
     timings: dict = field(default_factory=dict)  # pass name -> GPU ms
     camera: Camera | None = None
     radius: float = 0.0
@@ -78,8 +77,7 @@ class Renderer:
         self._target_key = None
         self._mesh = None
         self._mesh_key = None
-        self._jitter = None
-        self._jitter_key = None
+        self.ao_stage = AOStage(self.ctx, self.lib)
         self._queries: dict = {}
 
     # --- capabilities -------------------------------------------------------------------
@@ -119,8 +117,8 @@ class Renderer:
         self._targets = {}
         self._target_key = None
 
-    def _ensure_targets(self, size, samples, aosize):
-        key = (size, samples, aosize)
+    def _ensure_targets(self, size, samples):
+        key = (size, samples)
         if key == self._target_key:
             return self._targets
         self._release_targets()
@@ -142,14 +140,8 @@ class Renderer:
         else:
             t["zbuf"] = ctx.depth_renderbuffer(size)
             t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"]], t["zbuf"])
-        t["ao_raw"] = ctx.texture(aosize, 1, dtype="f2")
-        t["ao_tmp"] = ctx.texture(size, 1, dtype="f2")
-        t["ao_blur"] = ctx.texture(size, 1, dtype="f2")
         t["out_color"] = ctx.texture(size, 4, dtype="f1")
         t["out_ao"] = ctx.texture(size, 1, dtype="f4")
-        t["fbo_ao_raw"] = ctx.framebuffer([t["ao_raw"]])
-        t["fbo_ao_tmp"] = ctx.framebuffer([t["ao_tmp"]])
-        t["fbo_ao_blur"] = ctx.framebuffer([t["ao_blur"]])
         t["fbo_out"] = ctx.framebuffer([t["out_color"], t["out_ao"]])
         self._targets, self._target_key = t, key
         return t
@@ -177,16 +169,6 @@ class Renderer:
             for obj in self._mesh[:3]:
                 obj.release()
         self._mesh, self._mesh_key = None, None
-
-    def _ensure_jitter(self, seed, directions):
-        key = (seed, directions)
-        if key != self._jitter_key:
-            if self._jitter is not None:
-                self._jitter.release()
-            data = constants.jitter_data(seed, directions)
-            self._jitter = self.ctx.texture(data.shape[1::-1], 4, data.tobytes(), dtype="f4")
-            self._jitter_key = key
-        return self._jitter
 
     def _timed(self, name, timings, fn):
         q = self._queries.get(name)
@@ -217,8 +199,7 @@ class Renderer:
         samples = self.check(settings)
         w, h = settings.size
         ao_s = settings.ao
-        aosize = constants.ao_size(w, h, ao_s.half_res)
-        t = self._ensure_targets((w, h), samples, aosize)
+        t = self._ensure_targets((w, h), samples)
         vao = self._ensure_mesh(scene)[0]
         radius = constants.ao_radius(ao_s, scene.diagonal)
         timings: dict = {}
@@ -231,31 +212,22 @@ class Renderer:
                 self._timed("resolve", timings, lambda: resolve_pass.run(
                     lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"]))
             use_ao = ao_s.enabled and ao_s.technique != "none"
-            ao_tex, ao_scale = t["ao_raw"], (2 if ao_s.half_res else 1)
+            ao_tex, ao_scale, edges = None, 1, None
             if use_ao:
-                jitter = self._ensure_jitter(ao_s.seed, ao_s.directions)
-                if ao_s.technique == "hbao":
-                    self._timed("hbao", timings, lambda: hbao_pass.run(
-                        lib, t["fbo_ao_raw"], t["depth"], t["normal"], jitter, ao_s, settings.hbao, radius,
-                        camera, (w, h)))
-                else:
-                    self._timed("raymarch", timings, lambda: raymarch_pass.run(
-                        lib, t["fbo_ao_raw"], t["depth"], t["normal"], jitter, ao_s, settings.raymarch, radius,
-                        camera, (w, h)))
-                if settings.blur.enabled:
-                    self._timed("blur_x", timings, lambda: blur_pass.run(
-                        lib, t["fbo_ao_tmp"], t["ao_raw"], t["depth"], settings.blur, (1, 0), ao_scale))
-                    self._timed("blur_y", timings, lambda: blur_pass.run(
-                        lib, t["fbo_ao_blur"], t["ao_tmp"], t["depth"], settings.blur, (0, 1), 1))
-                    ao_tex, ao_scale = t["ao_blur"], 1
+                ao_tex, ao_scale, edges = self.ao_stage.run(
+                    t["depth"], t["normal"], camera, settings, radius,
+                    lambda name, fn: self._timed(name, timings, fn),
+                    depth_ms=t.get("depth_ms"))
+            else:
+                ao_tex = t["depth"]  # unused by the composite when use_ao is off
             self._timed("composite", timings, lambda: composite_pass.run(
                 lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao))
-            frame = Frame(None, None, None, None, None, None, timings, camera, radius)
+            frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
             if read_back:
-                self._read_back(frame, t, (w, h), aosize, use_ao)
+                self._read_back(frame, t, (w, h), use_ao, edges)
         return frame
 
-    def _read_back(self, frame, t, size, aosize, use_ao):
+    def _read_back(self, frame, t, size, use_ao, edges):
         w, h = size
 
         def img(fbo, attachment, comps, dtype="f4"):
@@ -273,15 +245,19 @@ class Renderer:
             frame.depth, frame.normal = img(res_fbo, 0, 1), img(res_fbo, 1, 3)
         else:
             frame.depth, frame.normal = img(t["fbo_scene"], 1, 1), img(t["fbo_scene"], 2, 3)
-        frame.ao_raw = img(t["fbo_ao_raw"], 0, 1) if use_ao else None
+        if use_ao:
+            raw = self.ao_stage.ao_raw
+            a = np.frombuffer(raw.read(), dtype=np.float16)
+            frame.ao_raw = np.ascontiguousarray(a.reshape(raw.height, raw.width)[::-1]).astype(np.float32)
+        if edges is not None:
+            e = np.frombuffer(edges.read(), dtype=np.uint8).reshape(edges.height, edges.width)[::-1]
+            frame.edges = (e > 127).astype(np.float32)
 
     def release(self) -> None:
         """Release every GL object (and the context, if this Renderer made it)."""
         self._release_targets()
         self._release_mesh()
-        if self._jitter is not None:
-            self._jitter.release()
-            self._jitter = None
+        self.ao_stage.release()
         for q in self._queries.values():
             if hasattr(q, "release"):
                 q.release()

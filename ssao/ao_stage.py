@@ -1,0 +1,93 @@
+"""The AO stage: HBAO or ray-march, Sobel edges under MSAA, and the two blur passes, run on
+any depth + normal textures. The frame pipeline uses it after Scene3D; the Python API uses it
+on a caller's own textures."""
+from __future__ import annotations
+
+from . import constants
+from .passes import blur as blur_pass
+from .passes import edges as edges_pass
+from .passes import hbao as hbao_pass
+from .passes import raymarch as raymarch_pass
+
+
+class AOStage:
+    """Owns the AO render targets and the jitter texture; release() frees them."""
+
+    def __init__(self, ctx, lib):
+        self.ctx, self.lib = ctx, lib
+        self._t: dict = {}
+        self._key = None
+        self._jitter = None
+        self._jitter_key = None
+
+    def _targets(self, size, aosize, edges: bool):
+        key = (size, aosize, edges)
+        if key != self._key:
+            self._release_targets()
+            c, t = self.ctx, {}
+            t["ao_raw"] = c.texture(aosize, 1, dtype="f2")
+            t["ao_tmp"] = c.texture(size, 1, dtype="f2")
+            t["ao_blur"] = c.texture(size, 1, dtype="f2")
+            for k in ("ao_raw", "ao_tmp", "ao_blur"):
+                t["fbo_" + k] = c.framebuffer([t[k]])
+            if edges:
+                t["edges"] = c.texture(size, 1, dtype="f1")
+                t["fbo_edges"] = c.framebuffer([t["edges"]])
+            self._t, self._key = t, key
+        return self._t
+
+    def jitter(self, seed: int, directions: int):
+        key = (seed, directions)
+        if key != self._jitter_key:
+            if self._jitter is not None:
+                self._jitter.release()
+            data = constants.jitter_data(seed, directions)
+            self._jitter = self.ctx.texture(data.shape[1::-1], 4, data.tobytes(), dtype="f4")
+            self._jitter_key = key
+        return self._jitter
+
+    def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True):
+        """AO for `depth` (R32F linear eye depth, 0 = background) and `normal` (GL eye space).
+        Returns (ao texture, full-res pixels per AO texel, edge texture or None).
+        `timed(name, fn)` runs a pass under a timer."""
+        lib = self.lib
+        size = depth.size
+        ao = settings.ao
+        aosize = constants.ao_size(size[0], size[1], ao.half_res)
+        use_edges = depth_ms is not None and settings.msaa.edge_threshold > 0
+        t = self._targets(size, aosize, use_edges)
+        jitter = self.jitter(ao.seed, ao.directions)
+        if ao.technique == "hbao":
+            timed("hbao", lambda: hbao_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao, settings.hbao,
+                                                radius, camera, size, use_normals))
+        else:
+            timed("raymarch", lambda: raymarch_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao,
+                                                        settings.raymarch, radius, camera, size))
+        edges = None
+        if use_edges:
+            timed("edges", lambda: edges_pass.run(lib, t["fbo_edges"], depth, settings.msaa.edge_threshold))
+            edges = t["edges"]
+        if not settings.blur.enabled:
+            return t["ao_raw"], (2 if ao.half_res else 1), edges
+        ms = depth_ms if use_edges else None
+        suffix = "_ss" if use_edges else ""  # supersampled at edge pixels
+        timed("blur_x" + suffix, lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, settings.blur,
+                                                       (1, 0), 2 if ao.half_res else 1, ms, edges))
+        timed("blur_y" + suffix, lambda: blur_pass.run(lib, t["fbo_ao_blur"], t["ao_tmp"], depth, settings.blur,
+                                                       (0, 1), 1, ms, edges))
+        return t["ao_blur"], 1, edges
+
+    @property
+    def ao_raw(self):
+        return self._t.get("ao_raw")
+
+    def _release_targets(self):
+        for obj in self._t.values():
+            obj.release()
+        self._t, self._key = {}, None
+
+    def release(self) -> None:
+        self._release_targets()
+        if self._jitter is not None:
+            self._jitter.release()
+            self._jitter, self._jitter_key = None, None
