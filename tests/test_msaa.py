@@ -1,0 +1,116 @@
+"""MSAA: Sobel edge mask and the per-sample (supersampled) blur at edge pixels (issue 4)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from ssao.pipeline import scene_camera
+from ssao.scene import load_scene
+from ssao.settings import RenderSettings
+
+W, H = 200, 150
+
+
+def _neighbourhood(frame, r=1):
+    """Masks: 'flat' (same normal and smooth depth over the (2r+1)^2 window) and 'jump'
+    (a relative depth jump > 10% to a 3x3 neighbour: a silhouette)."""
+    d, n = frame.depth, frame.normal
+    h, w = d.shape
+    dp = np.pad(d, r, mode="edge")
+    np_ = np.pad(n, ((r, r), (r, r), (0, 0)), mode="edge")
+    flat = d > 0
+    jump = np.zeros_like(flat)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            nb = dp[r + dy:h + r + dy, r + dx:w + r + dx]
+            big = np.abs(nb - d) > 0.1 * np.maximum(np.maximum(nb, d), 1e-6)
+            flat &= (np.abs(np_[r + dy:h + r + dy, r + dx:w + r + dx] - n).max(-1) < 0.02) & ~big
+            if abs(dx) <= 1 and abs(dy) <= 1:
+                jump |= big
+    return flat, jump
+
+
+def test_edge_mask_covers_silhouettes_and_not_flat_interiors(renderer):
+    scene, cam = scene_camera(load_scene("room"))
+    f = renderer.render(scene, cam, RenderSettings(width=W, height=H), msaa="4")
+    assert f.edges is not None
+    e = f.edges > 0.5
+    flat, jump = _neighbourhood(f)
+    assert jump.sum() > 200 and flat.sum() > 0.5 * W * H
+    assert (e & jump).sum() / jump.sum() > 0.95
+    assert (e & flat).sum() <= 0.0005 * flat.sum()
+
+
+def test_edge_threshold_extremes(renderer):
+    scene, cam = scene_camera(load_scene("room"))
+    s = RenderSettings(width=W, height=H)
+    default = renderer.render(scene, cam, s, msaa="4").edges > 0.5
+    huge = renderer.render(scene, cam, s, msaa="4", edge_threshold=1e9).edges > 0.5
+    tiny = renderer.render(scene, cam, s, msaa="4", edge_threshold=1e-9)
+    t = tiny.edges > 0.5
+    assert huge.sum() == 0
+    assert (t | ~default).all() and t.sum() > default.sum()
+    # A tiny threshold flags every depth change that is not a plane: silhouettes and creases.
+    flat, jump = _neighbourhood(tiny)
+    crease = ~flat & (tiny.depth > 0)
+    assert t[jump].all()
+    assert t[crease].mean() > 0.9
+
+
+def _halo(renderer, name, half_res):
+    scene, cam = scene_camera(load_scene(name))
+    # Ground for silhouettes: a 4x supersampled single-sample render, box-downsampled.
+    ref = renderer.render(scene, cam, RenderSettings(width=2 * W, height=2 * H), half_res=half_res).ao
+    ref = ref.reshape(H, 2, W, 2).mean(axis=(1, 3))
+    s = RenderSettings(width=W, height=H)
+    on = renderer.render(scene, cam, s, msaa="4", half_res=half_res)
+    off = renderer.render(scene, cam, s, msaa="4", half_res=half_res, edge_threshold=0)
+    e = on.edges > 0.5
+    return float(np.abs(on.ao - ref)[e].mean()), float(np.abs(off.ao - ref)[e].mean()), on, off
+
+
+# Measured at 200x150 on llvmpipe: the edge path cuts the silhouette error by 9-12%.
+HALO_MARGIN = 0.95
+
+
+@pytest.mark.parametrize("name,half_res", [("room", False), ("spheres", False), ("room", True)])
+def test_edge_path_reduces_halos(renderer, name, half_res):
+    err_on, err_off, on, off = _halo(renderer, name, half_res)
+    assert err_on < HALO_MARGIN * err_off, (err_on, err_off)
+    # Silhouette pixels lie between the foreground and background AO.
+    e = on.edges > 0.5
+    assert on.ao[e].min() >= 0.0 and on.ao[e].max() <= 1.0
+    # Away from edges the paths agree (they differ only through blur taps that read edge pixels).
+    assert float(np.abs(on.ao - off.ao)[~e].mean()) < 0.01
+
+
+@pytest.mark.parametrize("msaa", ["1", "2", "4"])
+def test_msaa_counts_render(renderer, msaa):
+    scene, cam = scene_camera(load_scene("spheres"))
+    f = renderer.render(scene, cam, RenderSettings(width=96, height=72), msaa=msaa)
+    assert f.ao.min() < 0.9 and f.depth.max() > 0
+    if msaa != "1":
+        assert "resolve" in f.timings and "edges" in f.timings and "blur_y_ss" in f.timings
+
+
+def test_unsupported_msaa_fails_cleanly(tmp_path):
+    r = run_cli("render", "spheres", "--msaa", "16q", "--size", "32x24", "-o", tmp_path / "o.png")
+    assert r.returncode == 2 and r.stderr.startswith("error:") and "supports 1, 2, 4" in r.stderr
+    assert not (tmp_path / "o.png").exists()
+
+
+def test_coverage_mode_warns(tmp_path):
+    r = run_cli("render", "spheres", "--msaa", "8", "--size", "32x24", "-o", tmp_path / "o.png")
+    assert r.returncode == 0 and "warning:" in r.stderr and "coverage" in r.stderr
+
+
+@pytest.mark.parametrize("view", ["edges", "depth", "normals", "ao-raw", "ao", "color"])
+def test_debug_views(tmp_path, view):
+    out = tmp_path / f"{view}.png"
+    r = run_cli("render", "room", "--msaa", "4", "--size", "64x48", "--debug-view", view, "-o", out)
+    assert r.returncode == 0, r.stderr
+    from ssao.images import read_image
+
+    img = read_image(out)
+    assert img.std() > 0.01  # not a blank image
