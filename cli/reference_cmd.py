@@ -1,0 +1,118 @@
+"""`ssao reference [SCENE] -o GT.exr`: ground-truth AO by ray tracing the scene's triangles."""
+from __future__ import annotations
+
+import json
+import sys
+
+from .options import _floats, add_scene_argument, camera_controls
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "reference", help="ray-traced ground-truth AO of a scene (CPU, Embree)",
+        description="Ambient occlusion by tracing rays against the scene's triangles (Embree via embreex): the "
+                    "same camera and pixel centres as `ssao render`, hemisphere rays of length R around the "
+                    "geometric normal. Writes the AO (1 = unoccluded) and the linear eye depth it saw, so you "
+                    "can check both renderers saw the same surface. Prints the Monte Carlo noise.")
+    add_scene_argument(p)
+    p.add_argument("-o", "--output", default=None, metavar="OUT",
+                   help="AO image: .exr (float), .tif (16-bit) or .png (8-bit) (default: SCENE-NAME_reference.exr)")
+    p.add_argument("--depth-out", default=None, metavar="PATH",
+                   help="linear eye depth, 0 = background (raw in EXR, scaled to [0,1] in PNG/TIFF) "
+                        "(default: OUT's stem + _depth + OUT's extension, next to OUT)")
+    p.add_argument("--stderr-out", default=None, metavar="PATH",
+                   help="also write each pixel's Monte Carlo standard error")
+    p.add_argument("--spp", type=int, default=64, metavar="N", help="hemisphere rays per pixel (default: 64)")
+    p.add_argument("--weighting", choices=("cosine", "falloff"), default="cosine",
+                   help="cosine: cosine-weighted binary visibility (the standard ground truth); falloff: HBAO's "
+                        "integral, occlusion scaled by 1 - W0 d^2/R^2 over solid angle (default: cosine)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default: 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    g = p.add_argument_group("view and radius (as for `ssao render`)")
+    g.add_argument("--size", default=None, metavar="WxH", help="image size (default: 1600x1200)")
+    g.add_argument("--radius", type=float, default=None, metavar="R",
+                   help="AO radius in world units (default: radius scale x 5%% of the scene's bounding-box diagonal)")
+    g.add_argument("--radius-scale", type=float, default=None, metavar="S", help="multiplier on the radius (default: 1)")
+    g.add_argument("--attenuation", type=float, default=None, metavar="W0",
+                   help="W0 of the falloff weighting, 0..1 (default: 1)")
+    g.add_argument("--orbit", type=_floats(2), default=(0.0, 0.0), metavar="YAW,PITCH",
+                   help="orbit the camera about the scene centre, degrees (default: 0,0)")
+    g.add_argument("--zoom", type=float, default=1.0, metavar="F", help="zoom toward the centre by F (default: 1)")
+    g.add_argument("--translate", type=_floats(3), default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
+                   help="move the model along X, Y, Z in world units (default: 0,0,0)")
+    g.add_argument("--fovy", type=float, default=None, metavar="DEG",
+                   help="vertical field of view in degrees (default: the file's camera, else 60)")
+    p.set_defaults(func=run)
+
+
+def default_depth_path(output: str) -> str:
+    """OUT's stem + _depth + OUT's extension, in OUT's folder."""
+    from pathlib import Path
+
+    p = Path(output)
+    return str(p.with_name(f"{p.stem}_depth{p.suffix}"))
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from ssao import images
+    from ssao.constants import ao_radius
+    from ssao.errors import UserError
+    from ssao.outputs import depth_display
+    from ssao.pipeline import scene_camera
+    from ssao.reference import MAX_SPP, _embree, reference_ao
+    from ssao.scene import load_scene, resolve_scene_path
+    from ssao.settings import RenderSettings, apply_flat
+
+    if not (1 <= args.spp <= MAX_SPP):
+        raise UserError(f"--spp must be in [1, {MAX_SPP}], got {args.spp}")
+    if not (0 <= args.seed <= 2**32 - 1):
+        raise UserError(f"--seed must be in [0, {2**32 - 1}], got {args.seed}")
+    flat = {"size": args.size or "1600x1200"}
+    for k in ("radius", "radius_scale", "attenuation"):
+        if getattr(args, k) is not None:
+            flat[k] = getattr(args, k)
+    settings = apply_flat(RenderSettings(), flat)
+    scene_path = resolve_scene_path(args.scene)
+    output = args.output or f"{scene_path.stem}_reference.exr"
+    depth_out = args.depth_out or default_depth_path(output)
+    outs = {"output": output, "depth": depth_out}
+    if args.stderr_out:
+        outs["stderr"] = args.stderr_out
+    seen = {}
+    for key, path in outs.items():
+        images.check_output_path(path, inputs=[scene_path])
+        rp = str(Path(path).resolve())
+        if rp in seen:
+            raise UserError(f"the same path is given for two outputs: {path}")
+        seen[rp] = key
+    _embree()
+    scene = load_scene(scene_path)
+    scene, camera = scene_camera(scene, **camera_controls(args))
+    w, h = settings.size
+    res = reference_ao(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal), spp=args.spp,
+                       weighting=args.weighting, attenuation=settings.ao.attenuation, seed=args.seed,
+                       progress=not args.quiet)
+
+    def is_float(path):
+        return str(path).lower().endswith(".exr")
+
+    images.write_image(output, res.ao)
+    images.write_image(depth_out, res.depth if is_float(depth_out) else depth_display(res.depth))
+    if args.stderr_out:
+        images.write_image(args.stderr_out, res.stderr)
+    fg = int(res.foreground.sum())
+    summary = {"outputs": outs, "size": [w, h], "spp": res.spp, "weighting": res.weighting, "seed": res.seed,
+               "radius": res.radius, "attenuation": res.attenuation, "surface_pixels": fg,
+               "noise_mean_se": res.noise, "noise_rms_se": res.noise_rms, "seconds": res.seconds}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"noise: mean per-pixel standard error {res.noise:.5f} (RMS {res.noise_rms:.5f}) over {fg} surface "
+              f"pixels, {res.spp} spp, {res.weighting}; {res.seconds:.1f} s")
+        for path in outs.values():
+            print(path)
+    sys.stdout.flush()
+    return 0

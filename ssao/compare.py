@@ -1,0 +1,298 @@
+"""`ssao compare`: render every technique and quality and the ray-traced ground truth of one
+view at the same size, then measure each against the truth (ssao.metrics) and draw a
+labelled contact sheet with error heatmaps."""
+from __future__ import annotations
+
+import json
+import math
+import os
+import secrets
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import UserError
+from .reference import ReferenceResult, reference_for
+
+# (key, label, flat setting overrides): the candidates, in sheet order.
+CANDIDATES = (
+    ("hbao-low", "HBAO low", {"technique": "hbao", "quality": "low"}),
+    ("hbao-normal", "HBAO normal", {"technique": "hbao", "quality": "normal"}),
+    ("hbao-high", "HBAO high", {"technique": "hbao", "quality": "high"}),
+    ("raymarch", "ray-march", {"technique": "raymarch"}),
+)
+AO_PASSES = ("hbao", "raymarch", "blur_x", "blur_y")
+DEPTH_TOLERANCE = 1e-3   # relative: "the same surface"
+HEATMAP_MAX = 0.5        # |candidate - truth| shown from 0 (black) to this (white-yellow)
+STDERR_MAX = 0.1
+
+
+@dataclass
+class Candidate:
+    key: str
+    label: str
+    ao: np.ndarray
+    depth: np.ndarray
+    scene_color: np.ndarray
+    ao_ms: float           # AO pass + blur, GPU ms (wall ms where the driver has no timer)
+    frame_ms: float        # every pass
+    timings: dict
+    metrics: dict = field(default_factory=dict)
+
+
+@dataclass
+class CompareResult:
+    scene_name: str
+    size: tuple[int, int]
+    radius: float
+    truth: ReferenceResult
+    candidates: list[Candidate]
+    mask: np.ndarray
+    depth_check: dict
+    settings_summary: dict
+    command: str = ""
+
+
+def depth_agreement(gl_depth: np.ndarray, rt_depth: np.ndarray, tol: float = DEPTH_TOLERANCE) -> dict:
+    """How well the two renderers' surfaces agree: background mismatches and pixels whose
+    relative depth difference exceeds tol."""
+    fg_gl, fg_rt = gl_depth > 0, rt_depth > 0
+    both = fg_gl & fg_rt
+    rel = np.zeros(gl_depth.shape)
+    rel[both] = np.abs(gl_depth[both].astype(np.float64) - rt_depth[both]) / rt_depth[both]
+    bad = (fg_gl != fg_rt) | (rel > tol)
+    return {"tolerance": tol, "max_rel": float(rel.max()) if both.any() else 0.0,
+            "background_mismatch": int((fg_gl != fg_rt).sum()), "over_tolerance": int(bad.sum()),
+            "pixels": int(gl_depth.size), "bad_mask": bad}
+
+
+def run_compare(scene, camera, settings, *, spp: int = 256, weighting: str = "cosine", ref_seed: int = 0,
+                renderer=None, backend: str = "auto", device=None, glsl_dir=None, progress: bool = False,
+                warmup: bool = True) -> CompareResult:
+    """Render each candidate (CANDIDATES over `settings`) and the ground truth. `scene` and
+    `camera` come from `pipeline.scene_camera`. With warmup, each candidate is rendered once
+    before the timed render so shader compiles and JIT do not count."""
+    from .pipeline import Renderer
+
+    candidates = []
+    own = renderer is None
+    r = Renderer(backend=backend, device=device, glsl_dir=glsl_dir) if own else renderer
+    try:
+        for key, label, over in CANDIDATES:
+            st = settings.with_overrides(**over)
+            if warmup:
+                r.render(scene, camera, st)
+            t0 = time.perf_counter()
+            f = r.render(scene, camera, st)
+            wall = (time.perf_counter() - t0) * 1e3
+            ao_ms = sum(v for k, v in f.timings.items() if k in AO_PASSES)
+            candidates.append(Candidate(key, label, f.ao, f.depth, f.scene_color, ao_ms,
+                                        sum(f.timings.values()) or wall, dict(f.timings)))
+            radius = f.radius
+    finally:
+        if own:
+            r.release()
+    truth = reference_for(scene, camera, settings, spp=spp, weighting=weighting, seed=ref_seed,
+                          progress=progress)
+    gl_depth = candidates[0].depth
+    check = depth_agreement(gl_depth, truth.depth)
+    mask = (gl_depth > 0) & truth.foreground
+    if not mask.any():
+        raise UserError("nothing of the scene is visible from this camera: no pixels to compare")
+    from . import metrics
+
+    for c in candidates:
+        c.metrics = metrics.compare(c.ao, truth.ao, mask)
+    summary = {"technique_overrides": {k: o for k, _, o in CANDIDATES}, "directions": settings.ao.directions,
+               "steps": settings.ao.steps, "angle_bias": settings.hbao.angle_bias,
+               "attenuation": settings.ao.attenuation, "contrast": settings.ao.contrast,
+               "blur": settings.blur.enabled, "blur_radius": settings.blur.radius,
+               "blur_sharpness": settings.blur.sharpness, "half_res": settings.ao.half_res,
+               "msaa": settings.msaa.mode, "rays_per_dir": settings.raymarch.rays_per_dir}
+    return CompareResult(scene.name or "scene", settings.size, radius, truth, candidates, mask, check, summary)
+
+
+# --- reports ----------------------------------------------------------------------------
+
+def metrics_json(res: CompareResult) -> dict:
+    """The metrics table as plain data."""
+    t = res.truth
+    dc = {k: v for k, v in res.depth_check.items() if k != "bad_mask"}
+    return {
+        "scene": res.scene_name, "size": list(res.size), "radius": res.radius, "command": res.command,
+        "pixels_compared": int(res.mask.sum()),
+        "reference": {"weighting": t.weighting, "spp": t.spp, "seed": t.seed, "attenuation": t.attenuation,
+                      "noise_mean_se": t.noise, "noise_rms_se": t.noise_rms, "seconds": t.seconds},
+        "depth_check": dc,
+        "settings": res.settings_summary,
+        "techniques": {c.key: {"label": c.label, "ao_ms": c.ao_ms, "frame_ms": c.frame_ms, "timings_ms": c.timings,
+                               **c.metrics} for c in res.candidates},
+    }
+
+
+def _f(v, nd=3):
+    return f"{v:.{nd}f}"
+
+
+def metrics_markdown(res: CompareResult) -> str:
+    """A markdown report: header facts and one row per technique, raw and after the affine fit."""
+    t = res.truth
+    dc = res.depth_check
+    lines = [
+        f"### {res.scene_name} ({res.size[0]}x{res.size[1]})",
+        "",
+        f"Ground truth: {t.weighting}-weighted ray-traced AO, {t.spp} spp, R = {res.radius:.4g}; "
+        f"Monte Carlo noise: mean per-pixel standard error {t.noise:.4f} (RMS {t.noise_rms:.4f}, "
+        f"the RMSE floor of a perfect candidate); {t.seconds:.1f} s.",
+        f"Pixels compared: {int(res.mask.sum())}. Depth check (GL vs ray tracer, relative {dc['tolerance']:g}): "
+        f"{dc['over_tolerance']} pixels over, max {dc['max_rel']:.2g}.",
+    ]
+    if res.command:
+        lines += ["", f"Command: `{res.command}`"]
+    lines += [
+        "",
+        "| technique | AO ms | r | RMSE | MAE | PSNR | SSIM | fit a | fit b | RMSE fit | MAE fit | PSNR fit | SSIM fit |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for c in res.candidates:
+        m, fit = c.metrics["raw"], c.metrics["fit"]
+        lines.append(
+            f"| {c.label} | {c.ao_ms:.1f} | {_f(m['pearson'])} | {_f(m['rmse'])} | {_f(m['mae'])} | "
+            f"{_f(m['psnr'], 2)} | {_f(m['ssim'])} | {_f(c.metrics['a'])} | {_f(c.metrics['b'])} | "
+            f"{_f(fit['rmse'])} | {_f(fit['mae'])} | {_f(fit['psnr'], 2)} | {_f(fit['ssim'])} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _matplotlib():
+    try:
+        import matplotlib
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise UserError("the contact sheet needs matplotlib: pip install 'ssao[plot]'") from None
+    return matplotlib, Figure, FigureCanvasAgg
+
+
+def check_dependencies() -> None:
+    """Fail early (before any rendering) when a needed optional package is missing."""
+    _matplotlib()
+    from .reference import _embree
+
+    _embree()
+
+
+def contact_sheet(res: CompareResult) -> np.ndarray:
+    """(H, W, 3) uint8 sheet. Top row: colour, ground truth, then each technique's AO.
+    Bottom row: depth check, the truth's standard error, then |technique - truth| heatmaps."""
+    matplotlib, Figure, FigureCanvasAgg = _matplotlib()
+    w, h = res.size
+    cols = 2 + len(res.candidates)
+    dpi = 100
+    # Layout in inches: tiles at native pixel size (at least 240 px wide), a title band
+    # above each, a colour bar below.
+    tile_w = max(w, 240) / dpi
+    tile_h = tile_w * h / w
+    gap, title_h, bar_h = 0.06, 0.24, 0.62
+    fig_w = cols * tile_w + (cols + 1) * gap
+    fig_h = 2 * (title_h + tile_h) + gap + bar_h
+    fig = Figure(figsize=(fig_w, fig_h), dpi=dpi, facecolor="white")
+    FigureCanvasAgg(fig)
+    heat = matplotlib.colormaps["inferno"].with_extremes(bad=(0.35, 0.55, 0.75))
+    fs = 9 if w >= 320 else 7
+
+    def tile(r, c, img, title, **kw):
+        x = gap + c * (tile_w + gap)
+        y = fig_h - (r + 1) * (title_h + tile_h)
+        ax = fig.add_axes([x / fig_w, y / fig_h, tile_w / fig_w, tile_h / fig_h])
+        im = ax.imshow(img, interpolation="nearest", aspect="auto", **kw)
+        ax.set_title(title, fontsize=fs, pad=3)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        return im
+
+    def masked(a):
+        return np.where(res.mask, a, np.nan)
+
+    t = res.truth
+    tile(0, 0, np.clip(res.candidates[0].scene_color, 0, 1), "colour")
+    tile(0, 1, t.ao, f"ground truth ({t.weighting}, {t.spp} spp)", cmap="gray", vmin=0, vmax=1)
+    dc = res.depth_check
+    tile(1, 0, _depth_check_image(res.candidates[0].depth, dc["bad_mask"]),
+         f"depth mismatch > {dc['tolerance']:g} (red): {dc['over_tolerance']} px")
+    tile(1, 1, masked(t.stderr), f"truth std. error (0-{STDERR_MAX:g}), mean {t.noise:.3f}",
+         cmap=heat, vmin=0, vmax=STDERR_MAX)
+    im = None
+    for i, c in enumerate(res.candidates):
+        m = c.metrics["raw"]
+        # No timings on the sheet: it stays bit-identical from run to run (they are in the tables).
+        tile(0, 2 + i, c.ao, c.label, cmap="gray", vmin=0, vmax=1)
+        im = tile(1, 2 + i, masked(np.abs(c.ao.astype(np.float64) - t.ao)),
+                  f"|error|  r={m['pearson']:.3f}  RMSE={m['rmse']:.3f}", cmap=heat, vmin=0, vmax=HEATMAP_MAX)
+    cax = fig.add_axes([0.3, (bar_h - 0.2) / fig_h, 0.4, 0.13 / fig_h])
+    cb = fig.colorbar(im, cax=cax, orientation="horizontal")
+    cb.ax.tick_params(labelsize=fs - 1)
+    cb.set_label(f"|AO - ground truth|, 0 to {HEATMAP_MAX:g} (blue: background)", fontsize=fs - 1)
+    fig.canvas.draw()
+    rgba = np.asarray(fig.canvas.buffer_rgba())
+    return np.ascontiguousarray(rgba[..., :3])
+
+
+def _depth_check_image(depth: np.ndarray, bad: np.ndarray) -> np.ndarray:
+    """The GL depth, dimmed, with the pixels that fail the depth check in red (grown by
+    one pixel so single pixels show)."""
+    from .outputs import depth_display
+
+    g = 0.15 + 0.6 * depth_display(depth)
+    img = np.repeat(g[..., None], 3, axis=2)
+    grown = bad.copy()
+    grown[1:] |= bad[:-1]
+    grown[:-1] |= bad[1:]
+    grown[:, 1:] |= grown[:, :-1].copy()
+    grown[:, :-1] |= grown[:, 1:].copy()
+    img[grown] = (1.0, 0.1, 0.1)
+    return img
+
+
+def _write_text_atomic(path: str, text: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    tmp = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_outputs(res: CompareResult, outdir: str) -> dict:
+    """Write sheet.png, metrics.md and metrics.json into outdir (created if needed);
+    returns {name: path}."""
+    from .images import write_image
+
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        raise UserError(f"output path exists and is not a folder: {outdir}")
+    sheet = contact_sheet(res)
+    try:
+        os.makedirs(outdir, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create output folder {outdir}: {exc.strerror}") from None
+    paths = {k: os.path.join(outdir, n) for k, n in
+             (("sheet", "sheet.png"), ("markdown", "metrics.md"), ("json", "metrics.json"))}
+    write_image(paths["sheet"], sheet)
+    _write_text_atomic(paths["markdown"], metrics_markdown(res))
+    _write_text_atomic(paths["json"], json.dumps(metrics_json(res), indent=2, allow_nan=False,
+                                                 default=_json_default) + "\n")
+    return paths
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        v = o.item()
+        return v if not (isinstance(v, float) and not math.isfinite(v)) else None
+    raise TypeError(type(o).__name__)

@@ -1,0 +1,336 @@
+"""Ground-truth ambient occlusion: rays traced against the scene's triangles on the CPU
+(Embree, through the `embreex` bindings), vectorized over all pixels.
+
+Primary rays go through the same pixel centres, with the same camera and clip planes, as
+the GL renderer, so both see the same surface; the depth written is the same linear eye
+depth as `Frame.depth` (0 = background). At each visible point, `spp` rays of length R
+(the renderer's radius) are cast over the hemisphere around the geometric (triangle)
+normal, turned to face the camera. Two weightings:
+
+- ``cosine``: AO = (1/pi) * integral of V(w) cos(theta) dw, binary visibility V within R,
+  cosine-weighted: the standard ground truth (rays drawn from a cosine density, so the
+  estimate is the fraction of unoccluded rays).
+- ``falloff``: HBAO's own integral (Bavoil & Sainz 2008, eq. 1): AO = 1 - (1/2pi) *
+  integral of (1 - V(w)) W(d) dw over the hemisphere's solid angle, where an occluder at
+  distance d < R counts W(d) = 1 - W0 d^2 / R^2 (rays drawn uniformly over solid angle).
+
+Random numbers come from a counter-based hash of (seed, pixel, sample, dimension), so the
+image does not depend on how the work is batched: same inputs, bit-identical output.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+from .errors import UserError
+from .scene import Scene
+
+WEIGHTINGS = ("cosine", "falloff")
+MAX_SPP = 1 << 16
+RAYS_PER_CALL = 1 << 20  # hemisphere rays traced per Embree call: bounds memory (~100 MiB)
+
+
+@dataclass
+class ReferenceResult:
+    """Ray-traced AO of one view. Images are top row first, like `Frame`."""
+
+    ao: np.ndarray        # (H, W) float32, 1 = unoccluded; background 1
+    depth: np.ndarray     # (H, W) float32 linear eye depth, 0 = background
+    stderr: np.ndarray    # (H, W) float32 Monte Carlo standard error of each pixel's AO
+    position: np.ndarray  # (H, W, 3) float64 world-space hit points (0 for background)
+    normal: np.ndarray    # (H, W, 3) float64 world-space geometric normal facing the camera
+    spp: int
+    weighting: str
+    radius: float
+    attenuation: float
+    seed: int
+    seconds: float = 0.0
+
+    @property
+    def foreground(self) -> np.ndarray:
+        return self.depth > 0.0
+
+    @property
+    def noise(self) -> float:
+        """The mean per-pixel standard error over surface pixels: the estimate's noise level."""
+        fg = self.foreground
+        return float(self.stderr[fg].mean()) if fg.any() else 0.0
+
+    @property
+    def noise_rms(self) -> float:
+        """sqrt(mean SE^2): the RMSE a perfect candidate would show against this estimate."""
+        fg = self.foreground
+        return float(np.sqrt(np.mean(np.square(self.stderr[fg], dtype=np.float64)))) if fg.any() else 0.0
+
+
+def _embree():
+    try:
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+    except ImportError:
+        raise UserError("the ray-traced reference needs embreex: pip install 'ssao[reference]'") from None
+    return rtcore_scene, TriangleMesh
+
+
+class _Tracer:
+    """One Embree scene of all the scene's triangles, in one geometry so primID indexes `faces`."""
+
+    def __init__(self, scene: Scene):
+        rtcore_scene, TriangleMesh = _embree()
+        verts, faces, base = [], [], 0
+        for _, pos, idx in scene.meshes:
+            verts.append(np.asarray(pos, dtype=np.float64))
+            faces.append(np.asarray(idx, dtype=np.int64) + base)
+            base += len(pos)
+        self.vertices = np.concatenate(verts)
+        self.faces = np.concatenate(faces)
+        tri = self.vertices[self.faces]
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        length = np.linalg.norm(n, axis=1, keepdims=True)
+        self.face_normals = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+        self.scene = rtcore_scene.EmbreeScene()
+        # Kept referenced: Embree reads the buffers it was given.
+        self._v32 = np.ascontiguousarray(self.vertices, dtype=np.float32)
+        self._f32 = np.ascontiguousarray(self.faces, dtype=np.int32)
+        self._mesh = TriangleMesh(self.scene, self._v32, self._f32)
+
+    def first_hit(self, origins, directions, tfar):
+        """(primID, distance) of the nearest hit within tfar; primID -1 for a miss."""
+        res = self.scene.run(np.ascontiguousarray(origins, dtype=np.float32),
+                             np.ascontiguousarray(directions, dtype=np.float32),
+                             dists=np.ascontiguousarray(tfar, dtype=np.float32), output=1)
+        return np.asarray(res["primID"]), np.asarray(res["tfar"], dtype=np.float64)
+
+    def occluded(self, origins, directions, tfar):
+        """True where anything lies within tfar along the ray."""
+        res = self.scene.run(np.ascontiguousarray(origins, dtype=np.float32),
+                             np.ascontiguousarray(directions, dtype=np.float32),
+                             dists=np.ascontiguousarray(tfar, dtype=np.float32), query="OCCLUDED")
+        return np.asarray(res) >= 0
+
+
+# --- counter-based random numbers ---------------------------------------------------------
+
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _mix64(x: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser (Steele, Lea & Flood 2014): a bijective 64-bit hash."""
+    x = x ^ (x >> np.uint64(30))
+    x = x * _M1
+    x = x ^ (x >> np.uint64(27))
+    x = x * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+def hash_uniform(seed: int, pixel: np.ndarray, sample: np.ndarray, dim: int) -> np.ndarray:
+    """Uniform [0, 1) float64 numbers, a pure function of (seed, pixel, sample, dim)."""
+    with np.errstate(over="ignore"):
+        key = _mix64(np.uint64(seed & 0xFFFFFFFF) * _GOLDEN + np.uint64(dim + 1))
+        x = _mix64(pixel.astype(np.uint64) * _GOLDEN ^ key)
+        x = _mix64(x + sample.astype(np.uint64) * _GOLDEN + key)
+    return (x >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+
+
+# --- geometry helpers ---------------------------------------------------------------------
+
+def orthonormal_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tangent and bitangent for unit normals (N, 3): the branchless frame of Duff et al. 2017,
+    "Building an Orthonormal Basis, Revisited"."""
+    s = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (s + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    t = np.stack([1.0 + s * n[:, 0] ** 2 * a, s * b, -s * n[:, 0]], axis=1)
+    bt = np.stack([b, s + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
+    return t, bt
+
+
+def primary_rays(camera: Camera, width: int, height: int, pixel_offset=(0.0, 0.0)):
+    """World-space rays through the GL pixel centres, starting on the near plane.
+
+    Returns (origins (H*W,3), unit directions (H*W,3), eye-depth per unit distance (H*W,),
+    tmax (H*W,)) in float64, rows top first. Pixel (x, y) from the top has NDC
+    ((x+0.5)/W*2-1, 1-(y+0.5)/H*2); eye-space xy per unit depth is ndc / (P00, P11)
+    (perspective), or the eye-space xy itself (orthographic, parallel rays). `pixel_offset`
+    (dx, dy) in pixels (+y down) moves every sample point off the centre."""
+    proj = camera.projection(width / height)
+    fx, fy = float(proj[0, 0]), float(proj[1, 1])
+    dx, dy = (float(v) for v in pixel_offset)
+    xs = ((np.arange(width) + 0.5 + dx) / width * 2.0 - 1.0) / fx
+    ys = (1.0 - (np.arange(height) + 0.5 + dy) / height * 2.0) / fy
+    ex, ey = np.meshgrid(xs, ys)
+    ex, ey = ex.ravel(), ey.ravel()
+    n, f = float(camera.znear), float(camera.zfar)
+    rot, eye = camera.pose[:3, :3].astype(np.float64), camera.pose[:3, 3].astype(np.float64)
+    if camera.is_ortho:
+        o_eye = np.stack([ex, ey, np.full_like(ex, -n)], axis=1)
+        d_eye = np.tile([0.0, 0.0, -1.0], (ex.size, 1))
+    else:
+        d_eye = np.stack([ex, ey, -np.ones_like(ex)], axis=1)
+        o_eye = d_eye * n  # on the near plane, like GL's clipping
+    length = np.linalg.norm(d_eye, axis=1)
+    origins = o_eye @ rot.T + eye
+    dirs = (d_eye / length[:, None]) @ rot.T
+    depth_per_t = 1.0 / length          # eye depth gained per unit of distance along the ray
+    tmax = (f - n) * length             # stop at the far plane
+    return origins, dirs, depth_per_t, tmax
+
+
+def _trace_primary(tracer: _Tracer, camera: Camera, width: int, height: int, pixel_offset=(0.0, 0.0)):
+    """Nearest hits of the primary rays: (origins, dirs, primID, distance, eye depth), flat."""
+    origins, dirs, depth_per_t, tmax = primary_rays(camera, width, height, pixel_offset)
+    npix = width * height
+    prim = np.full(npix, -1, dtype=np.int64)
+    dist = np.zeros(npix)
+    for s in range(0, npix, RAYS_PER_CALL):
+        e = min(s + RAYS_PER_CALL, npix)
+        prim[s:e], dist[s:e] = tracer.first_hit(origins[s:e], dirs[s:e], tmax[s:e])
+    hit = prim >= 0
+    depth = np.where(hit, float(camera.znear) + dist * depth_per_t, 0.0)
+    return origins, dirs, prim, dist, depth
+
+
+def trace_depth(scene: Scene, camera: Camera, width: int, height: int, pixel_offset=(0.0, 0.0)) -> np.ndarray:
+    """(H, W) float32 linear eye depth of the nearest surface through each pixel centre
+    (0 = background): what `Frame.depth` holds, by ray tracing instead of rasterizing."""
+    _, _, _, _, depth = _trace_primary(_Tracer(scene), camera, width, height, pixel_offset)
+    return depth.reshape(height, width).astype(np.float32)
+
+
+class _Progress:
+    """A one-line text progress bar on stderr, redrawn in place on a terminal; elsewhere
+    (logs, pipes) only the final line is written."""
+
+    def __init__(self, total: int, label: str, enabled: bool, stream=None):
+        self.total, self.label, self.enabled = max(int(total), 1), label, enabled
+        self.stream = stream or sys.stderr
+        self.live = enabled and bool(getattr(self.stream, "isatty", lambda: False)())
+        self.done = 0
+        self.t0 = time.perf_counter()
+        self._last = -1.0
+
+    def _line(self) -> str:
+        frac = min(self.done / self.total, 1.0)
+        return (f"{self.label} [{'#' * int(frac * 30):<30}] {frac * 100:5.1f}%  "
+                f"{time.perf_counter() - self.t0:6.1f} s")
+
+    def update(self, n: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if not self.live or (now - self._last < 0.1 and self.done < self.total):
+            return
+        self._last = now
+        self.stream.write("\r" + self._line())
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write(("\r" if self.live else "") + self._line() + "\n")
+            self.stream.flush()
+
+
+def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radius: float, spp: int = 64,
+                 weighting: str = "cosine", attenuation: float = 1.0, seed: int = 0,
+                 progress: bool = False) -> ReferenceResult:
+    """Ray-traced AO of `scene` seen by `camera` (with clip planes, as from
+    `pipeline.scene_camera`) at width x height pixels. See the module docstring."""
+    if weighting not in WEIGHTINGS:
+        raise UserError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
+    if isinstance(spp, bool) or int(spp) != spp or not (1 <= spp <= MAX_SPP):
+        raise UserError(f"spp must be an integer in [1, {MAX_SPP}], got {spp}")
+    if not (math.isfinite(radius) and radius > 0):
+        raise UserError(f"radius must be a positive number, got {radius}")
+    if not (0.0 <= attenuation <= 1.0):
+        raise UserError(f"attenuation must be in [0, 1], got {attenuation}")
+    spp = int(spp)
+    t_start = time.perf_counter()
+    tracer = _Tracer(scene)
+    npix = width * height
+
+    origins, dirs, prim, dist, depth = _trace_primary(tracer, camera, width, height)
+    fg = np.flatnonzero(prim >= 0)
+    position = np.zeros((npix, 3))
+    position[fg] = origins[fg] + dirs[fg] * dist[fg, None]
+    normal = np.zeros((npix, 3))
+    nrm = tracer.face_normals[prim[fg]]
+    flip = np.einsum("ij,ij->i", nrm, dirs[fg]) > 0.0  # face the camera, as scene3d.frag does
+    nrm[flip] *= -1.0
+    normal[fg] = nrm
+
+    # Hemisphere rays: offset origins along the normal to clear the surface itself; the
+    # epsilon follows the scene's scale and float32 precision of the coordinates.
+    extent = float(np.abs(tracer.vertices).max()) + scene.diagonal
+    eps = 2e-6 * extent
+    sum_o = np.zeros(fg.size)
+    sum_o2 = np.zeros(fg.size)
+    per_chunk = max(1, RAYS_PER_CALL // spp)
+    bar = _Progress(fg.size * spp, f"reference {weighting} {spp} spp", progress)
+    inv_r2 = 1.0 / (radius * radius)
+    try:
+        for s in range(0, fg.size, per_chunk):
+            e = min(s + per_chunk, fg.size)
+            pix = fg[s:e]
+            n = normal[pix]
+            t, b = orthonormal_basis(n)
+            pid = np.repeat(pix, spp)
+            sid = np.tile(np.arange(spp), e - s)
+            u1 = hash_uniform(seed, pid, sid, 0)
+            u2 = hash_uniform(seed, pid, sid, 1)
+            phi = 2.0 * math.pi * u2
+            if weighting == "cosine":
+                # Cosine density (Malley's method): disc point lifted to the hemisphere.
+                r, z = np.sqrt(u1), np.sqrt(1.0 - u1)
+            else:
+                # Uniform over solid angle: cos(theta) uniform in [0, 1).
+                z = 1.0 - u1
+                r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+            lx, ly = r * np.cos(phi), r * np.sin(phi)
+            k = e - s
+            lx, ly, z = lx.reshape(k, spp), ly.reshape(k, spp), z.reshape(k, spp)
+            d = lx[..., None] * t[:, None, :] + ly[..., None] * b[:, None, :] + z[..., None] * n[:, None, :]
+            o = np.broadcast_to((position[pix] + n * eps)[:, None, :], d.shape)
+            d, o = d.reshape(-1, 3), o.reshape(-1, 3)
+            tfar = np.full(len(d), radius)
+            if weighting == "cosine":
+                occ = tracer.occluded(o, d, tfar).astype(np.float64)
+            else:
+                hit, hd = tracer.first_hit(o, d, tfar)
+                occ = np.where(hit >= 0, 1.0 - attenuation * np.minimum(hd * hd * inv_r2, 1.0), 0.0)
+            occ = occ.reshape(k, spp)
+            sum_o[s:e] = occ.sum(axis=1)
+            sum_o2[s:e] = np.square(occ).sum(axis=1)
+            bar.update(k * spp)
+    finally:
+        bar.close()
+    mean = sum_o / spp
+    ao = np.ones(npix)
+    ao[fg] = 1.0 - mean
+    se = np.zeros(npix)
+    if spp > 1:
+        var = np.maximum(sum_o2 - spp * mean * mean, 0.0) / (spp - 1)
+        se[fg] = np.sqrt(var / spp)
+    shape = (height, width)
+    return ReferenceResult(
+        ao=ao.reshape(shape).astype(np.float32), depth=depth.reshape(shape).astype(np.float32),
+        stderr=se.reshape(shape).astype(np.float32), position=position.reshape(shape + (3,)),
+        normal=normal.reshape(shape + (3,)), spp=spp, weighting=weighting, radius=float(radius),
+        attenuation=float(attenuation), seed=int(seed), seconds=time.perf_counter() - t_start)
+
+
+def reference_for(scene: Scene, camera: Camera, settings, *, spp: int = 64, weighting: str = "cosine",
+                  seed: int | None = None, progress: bool = False) -> ReferenceResult:
+    """`reference_ao` with the radius, attenuation, size and seed a render with `settings`
+    (a RenderSettings) would use."""
+    from .constants import ao_radius
+
+    w, h = settings.size
+    return reference_ao(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal), spp=spp,
+                        weighting=weighting, attenuation=settings.ao.attenuation,
+                        seed=settings.ao.seed if seed is None else seed, progress=progress)

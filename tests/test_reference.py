@@ -1,0 +1,282 @@
+"""The ray-traced ground truth (ssao.reference): analytic cases within the stated noise,
+depth agreement with the GL renderer, determinism, and the `ssao reference` command."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("embreex")
+
+from conftest import plane_scene, run_cli  # noqa: E402
+
+from ssao import reference  # noqa: E402
+from ssao.camera import Camera, fit_clip_planes, look_at  # noqa: E402
+from ssao.scene import Scene, from_arrays  # noqa: E402
+
+
+def quad(corners):
+    """Two triangles of a planar quad given counter-clockwise."""
+    return np.asarray(corners, dtype=np.float32), np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
+
+
+def scene_of(*quads, camera=None) -> Scene:
+    meshes = [(f"q{i}", p, idx) for i, (p, idx) in enumerate(quads)]
+    return Scene(meshes, camera, "test")
+
+
+def with_clip(scene: Scene, cam: Camera) -> Camera:
+    return fit_clip_planes(cam, scene.bounds)
+
+
+# --- analytic cases -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("weighting", ["cosine", "falloff"])
+def test_flat_plane_is_unoccluded(weighting):
+    scene = plane_scene()
+    cam = with_clip(scene, scene.camera)
+    res = reference.reference_ao(scene, cam, 64, 48, radius=7.0, spp=16, weighting=weighting)
+    assert res.foreground.all()
+    assert np.all(res.ao == 1.0)
+    assert np.all(res.stderr == 0.0) and res.noise == 0.0
+
+
+def slab_scene(c=1.0, half=20.0):
+    """A floor at y = 0 and a ceiling at y = c, both much wider than R plus the visible patch,
+    and a camera between them looking straight down at the floor."""
+    floor = quad([[-half, 0, -half], [-half, 0, half], [half, 0, half], [half, 0, -half]])
+    ceil = quad([[-half, c, -half], [half, c, -half], [half, c, half], [-half, c, half]])
+    scene = scene_of(floor, ceil)
+    cam = Camera(pose=look_at((0.0, 0.5 * c, 0.0), (0.0, 0.0, 0.0)), yfov=math.radians(50))
+    return scene, with_clip(scene, cam)
+
+
+# Floor point under a parallel ceiling at height c, rays of length R > c. A ray at polar
+# angle theta (mu = cos theta) hits the ceiling at distance d = c / mu, within R iff mu > mu0 = c/R.
+#  cosine: occlusion = integral over mu in (mu0, 1) of the cosine density 2 mu dmu = 1 - mu0^2,
+#          so AO = mu0^2; per ray a Bernoulli(1 - mu0^2) variable.
+#  falloff (uniform solid angle, dw = 2 pi dmu, normalised by 2 pi): a hit counts
+#          1 - W0 d^2/R^2 = 1 - W0 mu0^2/mu^2; occlusion = (1 - mu0) - W0 mu0^2 (1/mu0 - 1)
+#          = (1 - mu0) - W0 mu0 (1 - mu0); W0 = 1 gives (1 - mu0)^2, W0 = 0 gives 1 - mu0.
+#          Second moment E[o^2] = integral (1 - W0 mu0^2/mu^2)^2 dmu
+#          = (1 - mu0) - 2 W0 mu0 (1 - mu0) + W0^2 mu0 (1 - mu0^3) / 3.
+def slab_expected(weighting, mu0, w0):
+    if weighting == "cosine":
+        p = 1.0 - mu0 ** 2
+        return 1.0 - p, math.sqrt(p * (1 - p))
+    mean = (1 - mu0) - w0 * mu0 * (1 - mu0)
+    m2 = (1 - mu0) - 2 * w0 * mu0 * (1 - mu0) + w0 ** 2 * mu0 * (1 - mu0 ** 3) / 3
+    return 1.0 - mean, math.sqrt(m2 - mean ** 2)
+
+
+@pytest.mark.parametrize("weighting,w0", [("cosine", 1.0), ("falloff", 1.0), ("falloff", 0.0)])
+def test_slab_matches_analytic_within_noise(weighting, w0):
+    c, radius, spp = 1.0, 2.0, 32
+    scene, cam = slab_scene(c)
+    res = reference.reference_ao(scene, cam, 80, 60, radius=radius, spp=spp, weighting=weighting,
+                                 attenuation=w0, seed=3)
+    fg = res.foreground
+    assert fg.all()
+    assert np.allclose(res.normal[fg], [0, 1, 0])
+    expected, sigma = slab_expected(weighting, c / radius, w0)
+    ao = res.ao[fg].astype(np.float64)
+    n = ao.size
+    # The mean over n independent pixels is within 4 standard errors of the mean.
+    se_mean = math.sqrt(np.mean(res.stderr[fg].astype(np.float64) ** 2) / n)
+    assert abs(ao.mean() - expected) < 4 * se_mean, (ao.mean(), expected, se_mean)
+    # The stated noise is honest: the printed mean SE is the analytic sigma / sqrt(spp) (the
+    # sample SD of 32 draws is slightly biased low, hence 10%), and per-pixel errors scaled
+    # by the analytic SE have mean square 1 (chi-square with n dof: sd sqrt(2/n) = 0.02).
+    assert res.noise == pytest.approx(sigma / math.sqrt(spp), rel=0.1)
+    z2 = np.mean((ao - expected) ** 2) / (sigma ** 2 / spp)
+    assert 0.9 < z2 < 1.1, z2
+
+
+def lambert_form_factor(points, normal, polygon):
+    """Form factor from differential areas at `points` (N,3) with unit `normal` to a polygon
+    (K,3) wholly above their tangent planes: Lambert's contour integral
+    F = (1/2pi) |sum_i angle(r_i, r_i+1) * n . unit(r_i x r_i+1)|, r_i = vertex_i - point."""
+    r = polygon[None, :, :] - points[:, None, :]
+    r /= np.linalg.norm(r, axis=2, keepdims=True)
+    r1 = np.roll(r, -1, axis=1)
+    cross = np.cross(r, r1)
+    length = np.linalg.norm(cross, axis=2, keepdims=True)
+    gamma = np.arccos(np.clip(np.sum(r * r1, axis=2), -1, 1))
+    unit = np.divide(cross, length, out=np.zeros_like(cross), where=length > 0)
+    return np.abs(np.sum(gamma * (unit @ normal), axis=1)) / (2 * math.pi)
+
+
+def test_crease_of_perpendicular_planes_matches_lambert():
+    # A floor (y = 0, x in [-3, 3], z in [-3, 0]) meeting a wall (z = 0, x in [-1.5, 1.5],
+    # y in [0, 1.5]) along the crease z = 0. With R larger than every distance the hemisphere
+    # is unclipped, so cosine-weighted AO = 1 - F, F the form factor to the other plane. As a
+    # floor point approaches the crease at |x| < 1.5, every ray toward the wall (half the
+    # hemisphere by the symmetry of the cosine lobe about the vertical plane through the
+    # normal) hits it, so F -> 1/2 and AO -> 0.5 on the crease line.
+    floor_poly = np.array([[-3, 0, -3], [-3, 0, 0], [3, 0, 0], [3, 0, -3]], dtype=float)
+    wall_poly = np.array([[-1.5, 0, 0], [1.5, 0, 0], [1.5, 1.5, 0], [-1.5, 1.5, 0]], dtype=float)
+    scene = scene_of(quad(floor_poly), quad(wall_poly))
+    cam = with_clip(scene, Camera(pose=look_at((0.0, 1.6, -2.6), (0.0, 0.35, -0.4)), yfov=math.radians(55)))
+    spp = 32
+    res = reference.reference_ao(scene, cam, 96, 72, radius=50.0, spp=spp, seed=1)
+    fg = res.foreground
+    floor_px = fg & np.isclose(res.normal[..., 1], 1.0)
+    wall_px = fg & np.isclose(res.normal[..., 2], -1.0)
+    assert floor_px.sum() > 1500 and wall_px.sum() > 1500
+    exp = np.zeros(res.ao.shape)
+    exp[floor_px] = 1 - lambert_form_factor(res.position[floor_px], np.array([0.0, 1.0, 0.0]), wall_poly)
+    exp[wall_px] = 1 - lambert_form_factor(res.position[wall_px], np.array([0.0, 0.0, -1.0]), floor_poly)
+    # The formula's own limit on the crease line:
+    at_crease = 1 - lambert_form_factor(np.array([[0.2, 0.0, -1e-7]]), np.array([0.0, 1.0, 0.0]), wall_poly)
+    assert at_crease[0] == pytest.approx(0.5, abs=1e-5)
+    m = floor_px | wall_px
+    ao = res.ao[m].astype(np.float64)
+    sigma = np.sqrt(np.clip((1 - exp[m]) * exp[m], 1e-12, None) / spp)  # Bernoulli SE per pixel
+    z = (ao - exp[m]) / sigma
+    assert abs(z.mean()) < 4 / math.sqrt(z.size), z.mean()
+    assert 0.85 < np.mean(z ** 2) < 1.15, np.mean(z ** 2)
+    # Floor pixels next to the crease (within 2 cm of it) average 0.5 within their noise.
+    near = floor_px & (res.position[..., 2] > -0.02) & (np.abs(res.position[..., 0]) < 1.0)
+    assert near.sum() >= 10
+    se = math.sqrt(np.sum(res.stderr[near].astype(np.float64) ** 2) + 1e-12) / near.sum()
+    assert abs(res.ao[near].mean() - exp[near].mean()) < 4 * max(se, 0.25 / math.sqrt(spp * near.sum()))
+    assert exp[near].mean() == pytest.approx(0.5, abs=0.02)
+
+
+# --- agreement with the GL renderer ---------------------------------------------------------
+
+def _ambiguous(scene, cam, w, h, tol=1e-3, eps=1.0 / 128):
+    """Pixels whose centre lies within eps px of an edge between different depths: GL's
+    rasterizer snaps vertices to a subpixel grid (llvmpipe: 1/256 px), so such a pixel may
+    land on either side. Found by tracing again at centres moved by eps."""
+    d0 = reference.trace_depth(scene, cam, w, h)
+    amb = np.zeros((h, w), bool)
+    for off in ((eps, 0), (-eps, 0), (0, eps), (0, -eps)):
+        d = reference.trace_depth(scene, cam, w, h, off)
+        amb |= ((d > 0) != (d0 > 0)) | (np.abs(d - d0) > tol * np.maximum(d0, 1e-9))
+    return amb
+
+
+@pytest.mark.parametrize("name,ortho", [("room", False), ("spheres", False), ("thin", True)])
+def test_depth_matches_gl_pixel_for_pixel(renderer, name, ortho):
+    from ssao.pipeline import scene_camera
+    from ssao.scene import load_scene
+    from ssao.settings import RenderSettings
+
+    w, h = 160, 120
+    scene = load_scene(name)
+    cam = None
+    if ortho:
+        base = scene.camera
+        cam = Camera(pose=base.pose, kind="orthographic", ymag=0.35 * scene.diagonal)
+    scene, cam = scene_camera(scene, cam)
+    frame = renderer.render(scene, cam, RenderSettings(width=w, height=h).with_overrides(blur=False))
+    rt = reference.reference_ao(scene, cam, w, h, radius=0.1, spp=1).depth
+    assert (frame.depth > 0).any()
+    bad = ((frame.depth > 0) != (rt > 0))
+    both = (frame.depth > 0) & (rt > 0)
+    rel = np.zeros_like(rt)
+    rel[both] = np.abs(frame.depth[both] - rt[both]) / rt[both]
+    bad |= rel > 1e-3
+    # Every disagreement is a pixel centre on an edge (GL's subpixel snapping decides it).
+    amb = _ambiguous(scene, cam, w, h)
+    assert not np.any(bad & ~amb), np.argwhere(bad & ~amb)[:5]
+    assert bad.sum() <= 0.001 * w * h
+
+
+def test_reference_for_uses_the_renderer_radius():
+    from ssao.constants import ao_radius
+    from ssao.settings import RenderSettings
+
+    scene = plane_scene()
+    cam = with_clip(scene, scene.camera)
+    st = RenderSettings(width=16, height=12).with_overrides(radius_scale=2.0)
+    res = reference.reference_for(scene, cam, st, spp=2)
+    assert res.radius == pytest.approx(ao_radius(st.ao, scene.diagonal))
+    assert res.ao.shape == (12, 16)
+
+
+# --- determinism and plumbing ----------------------------------------------------------------
+
+def test_deterministic_and_independent_of_batching(monkeypatch):
+    scene, cam = slab_scene()
+    a = reference.reference_ao(scene, cam, 40, 30, radius=2.0, spp=8, seed=5)
+    monkeypatch.setattr(reference, "RAYS_PER_CALL", 1000)
+    b = reference.reference_ao(scene, cam, 40, 30, radius=2.0, spp=8, seed=5)
+    c = reference.reference_ao(scene, cam, 40, 30, radius=2.0, spp=8, seed=6)
+    assert np.array_equal(a.ao, b.ao) and np.array_equal(a.stderr, b.stderr)
+    assert not np.array_equal(a.ao, c.ao)
+
+
+def test_hash_uniform_is_uniform():
+    pix = np.repeat(np.arange(1000), 100)
+    smp = np.tile(np.arange(100), 1000)
+    u = reference.hash_uniform(0, pix, smp, 0)
+    v = reference.hash_uniform(0, pix, smp, 1)
+    assert u.min() >= 0 and u.max() < 1
+    hist = np.histogram(u, bins=20, range=(0, 1))[0]
+    assert np.all(np.abs(hist - 5000) < 5 * math.sqrt(5000))
+    assert abs(np.corrcoef(u, v)[0, 1]) < 0.01
+
+
+def test_orthonormal_basis():
+    rng = np.random.default_rng(0)
+    n = rng.normal(size=(500, 3))
+    n = np.concatenate([n, [[0, 0, 1], [0, 0, -1], [1, 0, 0]]])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    t, b = reference.orthonormal_basis(n)
+    for x, y in ((t, b), (t, n), (b, n)):
+        assert np.allclose(np.sum(x * y, axis=1), 0, atol=1e-12)
+    assert np.allclose(np.linalg.norm(t, axis=1), 1) and np.allclose(np.linalg.norm(b, axis=1), 1)
+
+
+def test_bad_arguments():
+    from ssao.errors import UserError
+
+    scene = plane_scene()
+    cam = with_clip(scene, scene.camera)
+    for kw in ({"spp": 0}, {"weighting": "uniform"}, {"radius": -1.0}, {"attenuation": 2.0}):
+        args = {"radius": 1.0, **kw}
+        with pytest.raises(UserError):
+            reference.reference_ao(scene, cam, 8, 8, **args)
+
+
+def test_cli_writes_ao_and_depth(tmp_path):
+    from ssao.images import read_image
+
+    out = tmp_path / "gt.exr"
+    p = run_cli("reference", "spheres", "-o", out, "--size", "64x48", "--spp", "4")
+    assert p.returncode == 0, p.stderr
+    assert "standard error" in p.stdout
+    assert "reference cosine 4 spp" in p.stderr and "100.0%" in p.stderr
+    ao, depth = read_image(out), read_image(tmp_path / "gt_depth.exr")
+    assert ao.shape == (48, 64, 1) and depth.shape == (48, 64, 1)
+    assert (depth > 0).any() and (depth == 0).any()
+    assert np.all(ao[depth == 0] == 1.0)
+
+
+def test_cli_quiet_falloff_and_custom_depth_path(tmp_path):
+    out, dep, se = tmp_path / "a.exr", tmp_path / "d.png", tmp_path / "se.exr"
+    p = run_cli("reference", "room", "-o", out, "--depth-out", dep, "--stderr-out", se, "--size", "32x24",
+                "--spp", "2", "--weighting", "falloff", "--quiet", "--json")
+    assert p.returncode == 0, p.stderr
+    assert p.stderr == ""
+    import json
+
+    info = json.loads(p.stdout)
+    assert info["weighting"] == "falloff" and info["spp"] == 2
+    assert out.exists() and dep.exists() and se.exists()
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--spp", "0"], "--spp"),
+    (["--size", "0x10"], "size"),
+    (["-o", "x.jpg"], "unsupported output image format"),
+    (["--radius", "-2"], "radius"),
+])
+def test_cli_bad_input_exits_2_without_output(tmp_path, args, msg):
+    p = run_cli("reference", "spheres", "-o", tmp_path / "gt.exr", *args, "--quiet")
+    assert p.returncode == 2
+    assert p.stderr.startswith("error:") and msg in p.stderr and "Traceback" not in p.stderr
+    assert list(tmp_path.iterdir()) == []
