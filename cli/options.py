@@ -54,10 +54,10 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
                    help="TOML preset with the flags' names (bundled: 6x6, 8x8, 12x6, 16x8); flags override it")
     c = p.add_argument_group("camera")
     c.add_argument("--orbit", type=_floats(2), default=(0.0, 0.0), metavar="YAW,PITCH",
-                   help="orbit the camera about the scene centre, degrees (default: 0,0)")
+                   help="orbit the camera about the scene centre, degrees; write negatives as --orbit=-30,10 (default: 0,0)")
     c.add_argument("--zoom", type=float, default=1.0, metavar="F", help="zoom toward the centre by F (default: 1)")
     c.add_argument("--translate", type=_floats(3), default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
-                   help="move the model along X, Y, Z in world units (default: 0,0,0)")
+                   help="move the model along X, Y, Z in world units; negatives as --translate=-1,0,0 (default: 0,0,0)")
     c.add_argument("--fovy", type=float, default=None, metavar="DEG",
                    help="vertical field of view in degrees (default: the file's camera, else 60)")
     a = p.add_argument_group("ambient occlusion")

@@ -1,0 +1,35 @@
+"""Makes the README's figures: python docs/make_figures.py (from the repository root)."""
+from __future__ import annotations
+
+import numpy as np
+
+from ssao import images
+from ssao.pipeline import Renderer, scene_camera
+from ssao.scene import load_scene
+from ssao.settings import RenderSettings
+
+
+def main() -> None:
+    with Renderer() as r:
+        scene, cam = scene_camera(load_scene("nave"))
+        s = RenderSettings(width=400, height=300)
+        images.write_image("docs/images/nave.png", r.render(scene, cam, s).color)
+        tiles = []
+        for label, kw in [("low", dict(quality="low")), ("normal", dict(quality="normal")),
+                          ("high", dict(quality="high")), ("raymarch", dict(technique="raymarch")),
+                          ("no-blur", dict(blur=False))]:
+            tiles.append(r.render(scene, cam, s, diffuse=False, **kw).ao)
+        images.write_image("docs/images/techniques.png", np.concatenate(tiles, axis=1))
+        # MSAA silhouettes: edge path on vs off, 3x nearest-neighbour crop.
+        scene, cam = scene_camera(load_scene("room"))
+        s = RenderSettings(width=400, height=300)
+        crops = []
+        for thr in (0.02, 0.0):
+            ao = r.render(scene, cam, s, msaa="4", edge_threshold=thr).ao
+            crop = ao[60:140, 150:270]
+            crops.append(np.kron(crop, np.ones((3, 3), dtype=np.float32)))
+        images.write_image("docs/images/msaa_edges.png", np.concatenate(crops, axis=1))
+
+
+if __name__ == "__main__":
+    main()
