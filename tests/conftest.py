@@ -37,3 +37,34 @@ def run_cli(*args, timeout=120, env=None):
         e.update(env)
     return subprocess.run([sys.executable, "-m", "ssao", *map(str, args)], capture_output=True, text=True,
                           timeout=timeout, env=e)
+
+
+# --- image-diff regression suite (tests/test_regression.py) ---------------------------------
+
+def pytest_addoption(parser):
+    group = parser.getgroup("ssao regression")
+    group.addoption("--regenerate-references", action="store_true", default=False,
+                    help="rewrite reference_images/ from the current renderer and print what changed")
+    group.addoption("--force-pixel-compare", action="store_true", default=False,
+                    help="compare pixels against the references even on a different renderer "
+                         "(also SSAO_FORCE_PIXEL_COMPARE=1)")
+
+
+def pytest_configure(config):
+    config._ssao_regen_log = []
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    log = getattr(config, "_ssao_regen_log", None)
+    if not log:
+        return
+    terminalreporter.section("reference images")
+    for line in log:
+        terminalreporter.write_line(line)
+    counts = {}
+    for line in log:
+        if line.startswith("renderer.json"):
+            continue
+        kind = line.split(": ", 1)[1].split(" ", 1)[0]
+        counts[kind] = counts.get(kind, 0) + 1
+    terminalreporter.write_line(", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
