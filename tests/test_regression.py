@@ -178,6 +178,18 @@ def recorded_renderer() -> dict | None:
         return None
 
 
+def skip_reason(recorded: dict | None, now: dict, forced: bool) -> str | None:
+    """Why pixel comparisons do not apply (None when they do): no recorded renderer, or a
+    different one and comparisons not forced."""
+    if recorded is None:
+        return f"no {RENDERER_FILE.relative_to(REPO)}; run `make references`"
+    if recorded != now and not forced:
+        return (f"references were made on {recorded.get('GL_RENDERER')} / {recorded.get('GL_VERSION')}, "
+                f"this is {now['GL_RENDERER']} / {now['GL_VERSION']}; pixel comparison skipped "
+                f"(use --force-pixel-compare or SSAO_FORCE_PIXEL_COMPARE=1)")
+    return None
+
+
 def force_pixel_compare(config) -> bool:
     return bool(config.getoption("--force-pixel-compare", default=False)) or \
         os.environ.get("SSAO_FORCE_PIXEL_COMPARE", "") not in ("", "0")
@@ -213,15 +225,7 @@ def pixel_compare_skip(request, renderer, regenerate):
             RENDERER_FILE.write_text(json.dumps(now, indent=2) + "\n")
             request.config._ssao_regen_log.append(f"renderer.json: {now['GL_RENDERER']}, {now['GL_VERSION']}")
         return None
-    recorded = recorded_renderer()
-    if recorded is None:
-        return f"no {RENDERER_FILE.relative_to(REPO)}; run `make references`"
-    now = current_renderer(renderer)
-    if recorded != now and not force_pixel_compare(request.config):
-        return (f"references were made on {recorded.get('GL_RENDERER')} / {recorded.get('GL_VERSION')}, "
-                f"this is {now['GL_RENDERER']} / {now['GL_VERSION']}; pixel comparison skipped "
-                f"(use --force-pixel-compare or SSAO_FORCE_PIXEL_COMPARE=1)")
-    return None
+    return skip_reason(recorded_renderer(), current_renderer(renderer), force_pixel_compare(request.config))
 
 
 # --- tests ------------------------------------------------------------------------------------
