@@ -62,7 +62,8 @@ def run(args) -> int:
     res = compare.run_compare(scene, camera, settings, spp=args.spp, weighting=args.weighting,
                               ref_seed=args.ref_seed, backend=args.backend, device=args.device,
                               glsl_dir=args.glsl_dir, progress=not args.quiet, warmup=args.warmup)
-    res.command = "ssao compare " + " ".join(shlex.quote(a) for a in _argv_after("compare"))
+    argv = _argv_after("compare") or [args.scene]
+    res.command = "ssao compare " + " ".join(shlex.quote(a) for a in argv)
     paths = compare.write_outputs(res, outdir)
     if args.json:
         print(json.dumps(compare.metrics_json(res), indent=2, default=compare._json_default))
@@ -75,5 +76,7 @@ def run(args) -> int:
 
 
 def _argv_after(name: str) -> list[str]:
+    """The arguments after the subcommand on this process's command line (for the report);
+    empty when called from Python with another command line."""
     argv = sys.argv[1:]
     return argv[argv.index(name) + 1:] if name in argv else []

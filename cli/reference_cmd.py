@@ -27,6 +27,9 @@ def register(sub) -> None:
                    help="cosine: cosine-weighted binary visibility (the standard ground truth); falloff: HBAO's "
                         "integral, occlusion scaled by 1 - W0 d^2/R^2 over solid angle (default: cosine)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (default: 0)")
+    p.add_argument("--breakdown", action="store_true",
+                   help="also report which share of the occlusion comes from occluders off-screen or hidden "
+                        "behind the visible surface (invisible to screen-space AO)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     g = p.add_argument_group("view and radius (as for `ssao render`)")
@@ -94,7 +97,7 @@ def run(args) -> int:
     w, h = settings.size
     res = reference_ao(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal), spp=args.spp,
                        weighting=args.weighting, attenuation=settings.ao.attenuation, seed=args.seed,
-                       progress=not args.quiet)
+                       progress=not args.quiet, breakdown=args.breakdown)
 
     def is_float(path):
         return str(path).lower().endswith(".exr")
@@ -107,11 +110,17 @@ def run(args) -> int:
     summary = {"outputs": outs, "size": [w, h], "spp": res.spp, "weighting": res.weighting, "seed": res.seed,
                "radius": res.radius, "attenuation": res.attenuation, "surface_pixels": fg,
                "noise_mean_se": res.noise, "noise_rms_se": res.noise_rms, "seconds": res.seconds}
+    if args.breakdown:
+        summary["occlusion_shares"] = res.occlusion_shares()
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(f"noise: mean per-pixel standard error {res.noise:.5f} (RMS {res.noise_rms:.5f}) over {fg} surface "
               f"pixels, {res.spp} spp, {res.weighting}; {res.seconds:.1f} s")
+        if args.breakdown:
+            sh = res.occlusion_shares()
+            print(f"occluders: {sh['visible'] * 100:.1f}% in the depth buffer, {sh['hidden'] * 100:.1f}% hidden, "
+                  f"{sh['offscreen'] * 100:.1f}% off-screen")
         for path in outs.values():
             print(path)
     sys.stdout.flush()

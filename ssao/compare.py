@@ -22,7 +22,7 @@ CANDIDATES = (
     ("hbao-high", "HBAO high", {"technique": "hbao", "quality": "high"}),
     ("raymarch", "ray-march", {"technique": "raymarch"}),
 )
-AO_PASSES = ("hbao", "raymarch", "blur_x", "blur_y")
+NON_AO_PASSES = ("scene3d", "resolve", "composite")  # an AO time is everything else (AO, blur, edges...)
 DEPTH_TOLERANCE = 1e-3   # relative: "the same surface"
 HEATMAP_MAX = 0.5        # |candidate - truth| shown from 0 (black) to this (white-yellow)
 STDERR_MAX = 0.1
@@ -35,7 +35,8 @@ class Candidate:
     ao: np.ndarray
     depth: np.ndarray
     scene_color: np.ndarray
-    ao_ms: float           # AO pass + blur, GPU ms (wall ms where the driver has no timer)
+    ao_ms: float           # every pass but scene3d/resolve/composite: AO + blur, GPU ms
+                           # (wall ms where the driver has no timer)
     frame_ms: float        # every pass
     timings: dict
     metrics: dict = field(default_factory=dict)
@@ -86,7 +87,7 @@ def run_compare(scene, camera, settings, *, spp: int = 256, weighting: str = "co
             t0 = time.perf_counter()
             f = r.render(scene, camera, st)
             wall = (time.perf_counter() - t0) * 1e3
-            ao_ms = sum(v for k, v in f.timings.items() if k in AO_PASSES)
+            ao_ms = sum(v for k, v in f.timings.items() if k not in NON_AO_PASSES)
             candidates.append(Candidate(key, label, f.ao, f.depth, f.scene_color, ao_ms,
                                         sum(f.timings.values()) or wall, dict(f.timings)))
             radius = f.radius
@@ -94,7 +95,7 @@ def run_compare(scene, camera, settings, *, spp: int = 256, weighting: str = "co
         if own:
             r.release()
     truth = reference_for(scene, camera, settings, spp=spp, weighting=weighting, seed=ref_seed,
-                          progress=progress)
+                          progress=progress, breakdown=True)
     gl_depth = candidates[0].depth
     check = depth_agreement(gl_depth, truth.depth)
     mask = (gl_depth > 0) & truth.foreground
@@ -123,7 +124,8 @@ def metrics_json(res: CompareResult) -> dict:
         "scene": res.scene_name, "size": list(res.size), "radius": res.radius, "command": res.command,
         "pixels_compared": int(res.mask.sum()),
         "reference": {"weighting": t.weighting, "spp": t.spp, "seed": t.seed, "attenuation": t.attenuation,
-                      "noise_mean_se": t.noise, "noise_rms_se": t.noise_rms, "seconds": t.seconds},
+                      "noise_mean_se": t.noise, "noise_rms_se": t.noise_rms, "seconds": t.seconds,
+                      "occlusion_shares": t.occlusion_shares()},
         "depth_check": dc,
         "settings": res.settings_summary,
         "techniques": {c.key: {"label": c.label, "ao_ms": c.ao_ms, "frame_ms": c.frame_ms, "timings_ms": c.timings,
@@ -148,6 +150,11 @@ def metrics_markdown(res: CompareResult) -> str:
         f"Pixels compared: {int(res.mask.sum())}. Depth check (GL vs ray tracer, relative {dc['tolerance']:g}): "
         f"{dc['over_tolerance']} pixels over, max {dc['max_rel']:.2g}.",
     ]
+    shares = t.occlusion_shares()
+    if shares:
+        lines.append(f"Where the truth's occluders are: {shares['visible'] * 100:.0f}% in the depth buffer, "
+                     f"{shares['hidden'] * 100:.0f}% hidden behind the visible surface, "
+                     f"{shares['offscreen'] * 100:.0f}% off-screen (screen-space AO cannot see the last two).")
     if res.command:
         lines += ["", f"Command: `{res.command}`"]
     lines += [

@@ -50,6 +50,24 @@ class ReferenceResult:
     attenuation: float
     seed: int
     seconds: float = 0.0
+    # With breakdown=True: the part of each pixel's occlusion (1 - ao) caused by occluders
+    # outside the view, and by occluders hidden behind the visible surface (not in the
+    # depth buffer), which no screen-space method can see. None otherwise.
+    occ_offscreen: np.ndarray | None = None
+    occ_hidden: np.ndarray | None = None
+
+    def occlusion_shares(self) -> dict | None:
+        """Fractions of the total occlusion over surface pixels due to off-screen and hidden
+        occluders (None without a breakdown)."""
+        if self.occ_offscreen is None:
+            return None
+        fg = self.foreground
+        total = float(np.sum(1.0 - self.ao[fg], dtype=np.float64))
+        if total <= 0:
+            return {"offscreen": 0.0, "hidden": 0.0, "visible": 1.0}
+        off = float(np.sum(self.occ_offscreen[fg], dtype=np.float64)) / total
+        hid = float(np.sum(self.occ_hidden[fg], dtype=np.float64)) / total
+        return {"offscreen": off, "hidden": hid, "visible": 1.0 - off - hid}
 
     @property
     def foreground(self) -> np.ndarray:
@@ -204,6 +222,37 @@ def trace_depth(scene: Scene, camera: Camera, width: int, height: int, pixel_off
     return depth.reshape(height, width).astype(np.float32)
 
 
+HIDDEN_TOLERANCE = 0.1  # an occluder within 0.1 R of the visible surface counts as seen
+
+
+def classify_points(points: np.ndarray, camera: Camera, depth: np.ndarray, radius: float) -> np.ndarray:
+    """Where world points (N,3) lie relative to a depth image (H, W) of `camera`:
+    0 seen (within HIDDEN_TOLERANCE * radius of the depth at their pixel), 1 off-screen
+    (outside the image or the clip range, or over background), 2 hidden behind the
+    visible surface, 3 in front of it (counted as seen)."""
+    h, w = depth.shape
+    eye = points @ camera.view[:3, :3].T + camera.view[:3, 3]
+    z = -eye[:, 2]
+    proj = camera.projection(w / h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = 1.0 if camera.is_ortho else 1.0 / z
+        ndc_x = proj[0, 0] * eye[:, 0] * scale
+        ndc_y = proj[1, 1] * eye[:, 1] * scale
+    px = np.floor((ndc_x + 1.0) * 0.5 * w)
+    py = np.floor((1.0 - ndc_y) * 0.5 * h)
+    inside = (z >= camera.znear) & (z <= camera.zfar) & (px >= 0) & (px < w) & (py >= 0) & (py < h)
+    out = np.ones(len(points), dtype=np.int8)
+    ix = np.where(inside, px, 0).astype(np.int64)
+    iy = np.where(inside, py, 0).astype(np.int64)
+    d = depth[iy, ix].astype(np.float64)
+    inside &= d > 0
+    tol = HIDDEN_TOLERANCE * radius
+    out[inside & (np.abs(z - d) <= tol)] = 0
+    out[inside & (z > d + tol)] = 2
+    out[inside & (z < d - tol)] = 3
+    return out
+
+
 class _Progress:
     """A one-line text progress bar on stderr, redrawn in place on a terminal; elsewhere
     (logs, pipes) only the final line is written."""
@@ -238,9 +287,11 @@ class _Progress:
 
 def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radius: float, spp: int = 64,
                  weighting: str = "cosine", attenuation: float = 1.0, seed: int = 0,
-                 progress: bool = False) -> ReferenceResult:
+                 progress: bool = False, breakdown: bool = False) -> ReferenceResult:
     """Ray-traced AO of `scene` seen by `camera` (with clip planes, as from
-    `pipeline.scene_camera`) at width x height pixels. See the module docstring."""
+    `pipeline.scene_camera`) at width x height pixels. See the module docstring.
+    `breakdown` also splits the occlusion by where the occluder lies (`classify_points`);
+    it traces nearest hits instead of any-hit queries, so it is slower."""
     if weighting not in WEIGHTINGS:
         raise UserError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
     if isinstance(spp, bool) or int(spp) != spp or not (1 <= spp <= MAX_SPP):
@@ -270,6 +321,9 @@ def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radiu
     eps = 2e-6 * extent
     sum_o = np.zeros(fg.size)
     sum_o2 = np.zeros(fg.size)
+    sum_off = np.zeros(fg.size) if breakdown else None
+    sum_hid = np.zeros(fg.size) if breakdown else None
+    depth_img = depth.reshape(height, width)
     per_chunk = max(1, RAYS_PER_CALL // spp)
     bar = _Progress(fg.size * spp, f"reference {weighting} {spp} spp", progress)
     inv_r2 = 1.0 / (radius * radius)
@@ -298,11 +352,20 @@ def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radiu
             o = np.broadcast_to((position[pix] + n * eps)[:, None, :], d.shape)
             d, o = d.reshape(-1, 3), o.reshape(-1, 3)
             tfar = np.full(len(d), radius)
-            if weighting == "cosine":
+            if weighting == "cosine" and not breakdown:
                 occ = tracer.occluded(o, d, tfar).astype(np.float64)
             else:
                 hit, hd = tracer.first_hit(o, d, tfar)
-                occ = np.where(hit >= 0, 1.0 - attenuation * np.minimum(hd * hd * inv_r2, 1.0), 0.0)
+                if weighting == "cosine":
+                    occ = (hit >= 0).astype(np.float64)
+                else:
+                    occ = np.where(hit >= 0, 1.0 - attenuation * np.minimum(hd * hd * inv_r2, 1.0), 0.0)
+            if breakdown:
+                where = np.zeros(len(d), dtype=np.int8)
+                sel = np.flatnonzero(hit >= 0)
+                where[sel] = classify_points(o[sel] + d[sel] * hd[sel, None], camera, depth_img, radius)
+                sum_off[s:e] = np.where(where == 1, occ, 0.0).reshape(k, spp).sum(axis=1)
+                sum_hid[s:e] = np.where(where == 2, occ, 0.0).reshape(k, spp).sum(axis=1)
             occ = occ.reshape(k, spp)
             sum_o[s:e] = occ.sum(axis=1)
             sum_o2[s:e] = np.square(occ).sum(axis=1)
@@ -317,15 +380,21 @@ def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radiu
         var = np.maximum(sum_o2 - spp * mean * mean, 0.0) / (spp - 1)
         se[fg] = np.sqrt(var / spp)
     shape = (height, width)
+    parts = {}
+    if breakdown:
+        for name, acc in (("occ_offscreen", sum_off), ("occ_hidden", sum_hid)):
+            img = np.zeros(npix)
+            img[fg] = acc / spp
+            parts[name] = img.reshape(shape).astype(np.float32)
     return ReferenceResult(
         ao=ao.reshape(shape).astype(np.float32), depth=depth.reshape(shape).astype(np.float32),
         stderr=se.reshape(shape).astype(np.float32), position=position.reshape(shape + (3,)),
         normal=normal.reshape(shape + (3,)), spp=spp, weighting=weighting, radius=float(radius),
-        attenuation=float(attenuation), seed=int(seed), seconds=time.perf_counter() - t_start)
+        attenuation=float(attenuation), seed=int(seed), seconds=time.perf_counter() - t_start, **parts)
 
 
 def reference_for(scene: Scene, camera: Camera, settings, *, spp: int = 64, weighting: str = "cosine",
-                  seed: int | None = None, progress: bool = False) -> ReferenceResult:
+                  seed: int | None = None, progress: bool = False, breakdown: bool = False) -> ReferenceResult:
     """`reference_ao` with the radius, attenuation, size and seed a render with `settings`
     (a RenderSettings) would use."""
     from .constants import ao_radius
@@ -333,4 +402,5 @@ def reference_for(scene: Scene, camera: Camera, settings, *, spp: int = 64, weig
     w, h = settings.size
     return reference_ao(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal), spp=spp,
                         weighting=weighting, attenuation=settings.ao.attenuation,
-                        seed=settings.ao.seed if seed is None else seed, progress=progress)
+                        seed=settings.ao.seed if seed is None else seed, progress=progress,
+                        breakdown=breakdown)

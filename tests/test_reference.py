@@ -13,7 +13,7 @@ from conftest import plane_scene, run_cli  # noqa: E402
 
 from ssao import reference  # noqa: E402
 from ssao.camera import Camera, fit_clip_planes, look_at  # noqa: E402
-from ssao.scene import Scene, from_arrays  # noqa: E402
+from ssao.scene import Scene  # noqa: E402
 
 
 def quad(corners):
@@ -207,6 +207,33 @@ def test_deterministic_and_independent_of_batching(monkeypatch):
     c = reference.reference_ao(scene, cam, 40, 30, radius=2.0, spp=8, seed=6)
     assert np.array_equal(a.ao, b.ao) and np.array_equal(a.stderr, b.stderr)
     assert not np.array_equal(a.ao, c.ao)
+
+
+def test_occluder_breakdown():
+    # Under the slab the only occluder is the ceiling, behind the camera: all off-screen.
+    scene, cam = slab_scene()
+    res = reference.reference_ao(scene, cam, 40, 30, radius=2.0, spp=8, breakdown=True)
+    sh = res.occlusion_shares()
+    assert sh["offscreen"] == pytest.approx(1.0) and sh["hidden"] == 0.0
+    assert np.allclose(res.occ_offscreen, 1.0 - res.ao)
+    # Breakdown changes nothing in the AO itself.
+    plain = reference.reference_ao(scene, cam, 40, 30, radius=2.0, spp=8)
+    assert np.array_equal(plain.ao, res.ao) and plain.occ_hidden is None and plain.occlusion_shares() is None
+
+
+def test_classify_points_against_a_depth_image():
+    scene = plane_scene(distance=5.0)
+    cam = with_clip(scene, scene.camera)
+    depth = reference.trace_depth(scene, cam, 40, 30)
+    assert np.allclose(depth, 5.0, rtol=1e-5)
+    # Tolerance 0.1 R = 0.01; the clip range is about [4.95, 5.19].
+    pts = np.array([[0.0, 0.0, -5.005],    # on the visible surface, within tolerance
+                    [0.0, 0.0, -5.1],      # behind it
+                    [0.0, 0.0, -4.96],     # in front of it
+                    [100.0, 0.0, -5.0],    # outside the view
+                    [0.0, 0.0, -5.5],      # past the far plane
+                    [0.0, 0.0, 1.0]])      # behind the camera
+    assert reference.classify_points(pts, cam, depth, radius=0.1).tolist() == [0, 2, 3, 1, 1, 1]
 
 
 def test_hash_uniform_is_uniform():
