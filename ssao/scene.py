@@ -2,9 +2,7 @@
 triangles, plus the file's first camera (parsed from the glTF JSON node hierarchy)."""
 from __future__ import annotations
 
-import json
 import math
-import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -80,10 +78,18 @@ class Scene:
 
     def translated(self, offset) -> "Scene":
         """The scene with every vertex moved by `offset` (the sample's model translation)."""
-        off = np.asarray(offset, dtype=np.float32)
+        off = np.asarray(offset, dtype=np.float64)
+        if off.shape != (3,) or not np.all(np.isfinite(off)):
+            raise UserError(f"translate must be 3 finite numbers, got {offset!r}")
         if not np.any(off):
             return self
-        return Scene([(n, p + off, i) for n, p, i in self.meshes], self.camera, self.name, self.source)
+        with np.errstate(all="ignore"):
+            off32 = off.astype(np.float32)
+            moved = [(n, p + off32, i) for n, p, i in self.meshes]
+        if not all(np.all(np.isfinite(p)) and float(np.abs(p).max()) <= MAX_COORDINATE for _, p, _ in moved):
+            raise UserError(f"translate {tuple(float(x) for x in off)} moves the scene beyond "
+                            f"+-{MAX_COORDINATE:g}, out of the renderer's float32 range")
+        return Scene(moved, self.camera, self.name, self.source)
 
 
 def from_arrays(positions, indices, name: str = "mesh", camera: Camera | None = None) -> Scene:
@@ -94,34 +100,21 @@ def from_arrays(positions, indices, name: str = "mesh", camera: Camera | None = 
     return Scene([(name, pos, idx)], camera, name)
 
 
+# Beyond this, squared distances overflow float32 in the shaders.
+MAX_COORDINATE = 1e18
+
+
 def _check_mesh(name: str, pos: np.ndarray, idx: np.ndarray) -> None:
     if not np.all(np.isfinite(pos)):
         raise UserError(f"mesh {name!r} has NaN or infinite vertex positions")
+    if pos.size and float(np.abs(pos).max()) > MAX_COORDINATE:
+        raise UserError(f"mesh {name!r} has vertex coordinates beyond +-{MAX_COORDINATE:g}, "
+                        "out of the renderer's float32 range")
     if idx.size and int(idx.max()) >= len(pos):
         raise UserError(f"mesh {name!r} has a triangle index {int(idx.max())} out of range ({len(pos)} vertices)")
 
 
 # --- glTF cameras -----------------------------------------------------------------------
-
-def _gltf_json(path: Path) -> dict:
-    data = path.read_bytes()
-    if path.suffix.lower() == ".glb":
-        if len(data) < 20 or data[:4] != b"glTF":
-            raise UserError(f"{path.name}: not a binary glTF file (bad magic)")
-        (length, ctype) = struct.unpack_from("<II", data, 12)
-        if ctype != 0x4E4F534A or 20 + length > len(data):
-            raise UserError(f"{path.name}: malformed GLB JSON chunk")
-        raw = data[20:20 + length]
-    else:
-        raw = data
-    try:
-        doc = json.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UserError(f"{path.name}: not a glTF file (invalid JSON: {exc})") from None
-    if not isinstance(doc, dict) or "asset" not in doc:
-        raise UserError(f"{path.name}: not a glTF 2.0 file (no 'asset')")
-    return doc
-
 
 def _node_matrix(node: dict) -> np.ndarray:
     if "matrix" in node:
@@ -161,6 +154,10 @@ def gltf_first_camera(doc: dict) -> Camera | None:
                 n = np.linalg.norm(pose[:3, k])
                 if n > 0:
                     pose[:3, k] /= n
+            if not np.all(np.isfinite(pose)) or abs(np.linalg.det(pose[:3, :3])) < 1e-6:
+                name = node.get("name") if isinstance(node.get("name"), str) else str(idx)
+                raise UserError(f"camera node {name[:60]!r} has a degenerate transform "
+                                "(a zero scale, or NaN/infinite values)")
             if c.get("type") == "orthographic":
                 o = c.get("orthographic", {})
                 return Camera(pose=pose, kind="orthographic", ymag=float(o.get("ymag", 1.0)))
@@ -174,21 +171,102 @@ def gltf_first_camera(doc: dict) -> Camera | None:
 # --- loading ----------------------------------------------------------------------------
 
 def load_scene(name_or_path: str | Path) -> Scene:
-    """Load a bundled scene by name or a file by path. Raises UserError on bad input."""
+    """Load a bundled scene by name or a file by path. Raises UserError on bad input.
+
+    glTF files are checked by `ssao.gltf_safety` before trimesh reads them (URIs stay in
+    the scene's folder, sizes are checked against the real bytes before allocation...),
+    and trimesh then reads only the clean geometry-only GLB that the check returns.  OBJ,
+    PLY and STL files are read from memory with no resolver, so their references to
+    other files (OBJ mtllib, textures) are never followed.  Zero-area triangles are
+    dropped (they draw nothing and have no normal)."""
+    import io
+
     path = resolve_scene_path(str(name_or_path))
     camera = None
-    if path.suffix.lower() in (".gltf", ".glb"):
-        doc = _gltf_json(path)
-        camera = gltf_first_camera(doc)
-    import trimesh
+    ext = path.suffix.lower()
+    if ext in (".gltf", ".glb"):
+        from .gltf_safety import check_gltf
 
+        safe = check_gltf(path)
+        with _quiet():  # a huge but finite transform may overflow: an error, not a warning
+            camera = gltf_first_camera(safe.doc)
+        source, file_type = io.BytesIO(safe.glb), "glb"
+    else:
+        source, file_type = io.BytesIO(_read_limited(path)), ext[1:]
+    with _quiet():
+        try:
+            import trimesh
+
+            loaded = trimesh.load(source, file_type=file_type, force="scene", process=False)
+        except UserError:
+            raise
+        except Exception as exc:  # trimesh raises anything from KeyError to MemoryError
+            msg = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+            raise UserError(f"cannot read scene {path.name}: {msg}") from None
+        meshes, dropped = _flatten(loaded)
+    if not meshes:
+        why = f" (all {dropped} triangles are degenerate)" if dropped else ""
+        raise UserError(f"scene {path.name} has no triangles to render{why}")
+    return Scene(meshes, camera, path.stem, path)
+
+
+MAX_SCENE_FILE_BYTES = 1 << 30
+
+
+def _read_limited(path: Path) -> bytes:
+    size = path.stat().st_size
+    if size > MAX_SCENE_FILE_BYTES:
+        raise UserError(f"scene file {path.name} is {size / 2**30:.1f} GiB, over the "
+                        f"{MAX_SCENE_FILE_BYTES / 2**30:.0f} GiB limit")
     try:
-        loaded = trimesh.load(str(path), force="scene", process=False)
-    except UserError:
-        raise
-    except Exception as exc:
-        raise UserError(f"cannot read scene {path.name}: {type(exc).__name__}: {exc}".splitlines()[0]) from None
-    meshes = []
+        return path.read_bytes()
+    except OSError as exc:
+        raise UserError(f"cannot read scene {path.name}: {exc.strerror}") from None
+
+
+class _quiet:
+    """Keep trimesh's log warnings and numpy's float warnings off stderr while loading: a
+    bad file gets one `error:` line, nothing else."""
+
+    def __enter__(self):
+        import logging
+        import warnings
+
+        self._log = logging.getLogger("trimesh")
+        self._level = self._log.level
+        self._log.setLevel(logging.CRITICAL)
+        self._warn = warnings.catch_warnings()
+        self._warn.__enter__()
+        warnings.simplefilter("ignore")
+        self._err = np.errstate(all="ignore")
+        self._err.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self._err.__exit__(*exc)
+        self._warn.__exit__(*exc)
+        self._log.setLevel(self._level)
+        return False
+
+
+def drop_degenerate(pos: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """The triangles of `idx` with non-zero area (repeated or collinear vertices removed)."""
+    if len(idx) == 0:
+        return idx
+    keep = np.empty(len(idx), dtype=bool)
+    step = 1 << 20  # bounded temporaries for big meshes
+    for s in range(0, len(idx), step):
+        t = idx[s:s + step]
+        a = pos[t[:, 0]].astype(np.float64)
+        cross = np.cross(pos[t[:, 1]] - a, pos[t[:, 2]] - a)
+        keep[s:s + step] = np.any(cross != 0.0, axis=1)
+    return idx if keep.all() else np.ascontiguousarray(idx[keep])
+
+
+def _flatten(loaded) -> tuple[list, int]:
+    """World-space (name, positions, triangles) per mesh node; and how many degenerate
+    triangles were dropped."""
+    meshes, dropped = [], 0
     for node_name in loaded.graph.nodes_geometry:
         transform, geom_name = loaded.graph[node_name]
         geom = loaded.geometry.get(geom_name)
@@ -197,9 +275,13 @@ def load_scene(name_or_path: str | Path) -> Scene:
         pos = np.asarray(geom.vertices, dtype=np.float64)
         pos = pos @ np.asarray(transform)[:3, :3].T + np.asarray(transform)[:3, 3]
         pos = np.ascontiguousarray(pos, dtype=np.float32)
-        idx = np.ascontiguousarray(geom.faces, dtype=np.uint32)
+        faces = np.asarray(geom.faces)
+        if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and int(faces.min()) < 0):
+            raise UserError(f"mesh {str(geom_name)[:60]!r} has malformed faces")
+        idx = np.ascontiguousarray(faces, dtype=np.uint32)
         _check_mesh(str(geom_name), pos, idx)
-        meshes.append((str(node_name), pos, idx))
-    if not meshes:
-        raise UserError(f"scene {path.name} has no triangles to render")
-    return Scene(meshes, camera, path.stem, path)
+        kept = drop_degenerate(pos, idx)
+        dropped += len(idx) - len(kept)
+        if len(kept):
+            meshes.append((str(node_name), pos, kept))
+    return meshes, dropped
