@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from ssao.settings import (AOSettings, BlurSettings, DEBUG_VIEWS, HBAOSettings, MSAA_MODES, MSAASettings,
                            QUALITIES, RayMarchSettings, RenderSettings, TECHNIQUES)
@@ -17,6 +18,8 @@ def _floats(n):
             raise argparse.ArgumentTypeError(f"expected {n} comma-separated numbers, got {text!r}") from None
         if len(vals) != n:
             raise argparse.ArgumentTypeError(f"expected {n} comma-separated numbers, got {text!r}")
+        if not all(math.isfinite(v) for v in vals):
+            raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
         return vals
     return parse
 

@@ -62,6 +62,14 @@ class _OSMesaLoader:
     def make_current(self) -> None:
         self._lib.OSMesaMakeCurrent(self._ctx, self._buf, _GL_UNSIGNED_BYTE, 1, 1)
 
+    # moderngl's Context.__enter__ / __exit__ call these
+    def __enter__(self):
+        self.make_current()
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
     def release(self) -> None:
         if self._ctx:
             self._lib.OSMesaDestroyContext(self._ctx)
@@ -101,6 +109,8 @@ def create_context(backend: str = "auto", device: int | None = None):
             return _create_egl(device)
         except Exception as exc:  # glcontext raises plain Exceptions
             errors.append(f"EGL: {exc}")
+            if device is not None:  # a device index names an EGL device: no fallback
+                raise DriverError(f"cannot use EGL device {device} ({exc})") from None
             if backend == "egl":
                 raise DriverError(
                     f"cannot create an EGL OpenGL 4.5 context ({exc}); install libegl1 and libgl1-mesa-dri"

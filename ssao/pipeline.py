@@ -191,6 +191,7 @@ class Renderer:
                *, read_back: bool = True, **overrides) -> Frame:
         """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
         keyword overrides use the flat setting names (`quality="high"`, `directions=8`)."""
+        self.make_current()
         settings = settings or RenderSettings()
         if overrides:
             settings = settings.with_overrides(**overrides)
@@ -253,8 +254,17 @@ class Renderer:
             e = np.frombuffer(edges.read(), dtype=np.uint8).reshape(edges.height, edges.width)[::-1]
             frame.edges = (e > 127).astype(np.float32)
 
+    def make_current(self) -> None:
+        """Make this Renderer's context current: creating or releasing another context
+        (a second Renderer, say) leaves a different one, or none, current."""
+        if self.ctx is not None:
+            self.ctx.__enter__()  # (never __exit__: that un-currents a standalone EGL context)
+
     def release(self) -> None:
         """Release every GL object (and the context, if this Renderer made it)."""
+        if self.ctx is None:
+            return
+        self.make_current()
         self._release_targets()
         self._release_mesh()
         self.ao_stage.release()

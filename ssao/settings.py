@@ -6,8 +6,11 @@ keyword overrides use those names."""
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
+
+from numpy import bool_ as np_bool
 
 from .errors import UserError
 
@@ -21,13 +24,19 @@ DEBUG_VIEWS = ("edges", "depth", "normals", "ao-raw", "ao", "color")
 
 
 def _range(name, value, lo, hi, *, lo_open=False, integer=False):
-    if integer and (isinstance(value, bool) or int(value) != value):
+    # type checks first: a preset can hold any TOML value (a string, inf, nan, 8.0)
+    if integer and (isinstance(value, bool) or not isinstance(value, numbers.Integral)):
         raise UserError(f"{name} must be an integer, got {value!r}")
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+    if not isinstance(value, numbers.Real) or isinstance(value, bool) or not math.isfinite(value):
         raise UserError(f"{name} must be a finite number, got {value!r}")
     if (value <= lo if lo_open else value < lo) or value > hi:
         left = "(" if lo_open else "["
         raise UserError(f"{name} must be in {left}{lo}, {hi}], got {value}")
+
+
+def _flag(name, value):
+    if not isinstance(value, (bool, np_bool)):
+        raise UserError(f"{name} must be true or false, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -56,6 +65,8 @@ class AOSettings:
         _range("attenuation", self.attenuation, 0, 1)
         _range("contrast", self.contrast, 0, 10)
         _range("seed", self.seed, 0, 2**32 - 1, integer=True)
+        _flag("half_res", self.half_res)
+        _flag("ao", self.enabled)
 
 
 @dataclass(frozen=True)
@@ -90,6 +101,7 @@ class BlurSettings:
     sharpness: float = 40.0
 
     def __post_init__(self):
+        _flag("blur", self.enabled)
         _range("blur_radius", self.radius, 0, 32, integer=True)
         _range("blur_sharpness", self.sharpness, 0, 1e4)
 
@@ -128,6 +140,7 @@ class RenderSettings:
     def __post_init__(self):
         _range("width", self.width, 1, 1 << 20, integer=True)
         _range("height", self.height, 1, 1 << 20, integer=True)
+        _flag("diffuse", self.diffuse)
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise UserError(f"debug_view must be one of {', '.join(DEBUG_VIEWS)}, got {self.debug_view!r}")
 
@@ -161,8 +174,13 @@ def apply_flat(settings: RenderSettings, flat: dict) -> RenderSettings:
     for key, value in flat.items():
         name = key.replace("-", "_")
         if name == "size":
-            w, h = parse_size(value) if isinstance(value, str) else value
-            top["width"], top["height"] = int(w), int(h)
+            if isinstance(value, str):
+                w, h = parse_size(value)
+            elif isinstance(value, (tuple, list)) and len(value) == 2:
+                w, h = value  # checked as integers by RenderSettings
+            else:
+                raise UserError(f"size must be 'WIDTHxHEIGHT' or (width, height), got {value!r}")
+            top["width"], top["height"] = w, h
             continue
         if name == "no_blur":
             name, value = "blur", not value
