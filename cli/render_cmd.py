@@ -54,11 +54,9 @@ def run(args) -> int:
     with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as renderer:
         frame = renderer.render(scene, camera, settings)
     main_img = debug_view(frame, settings.debug_view) if settings.debug_view else frame.color
-    images.write_image(output, main_img)
-    for k in AOV_FLAGS:
-        path = getattr(args, f"{k}_out")
-        if path:
-            images.write_image(path, aov(frame, k, path))
+    # All outputs land together or not at all.
+    images.write_images([(output, main_img)] + [(getattr(args, f"{k}_out"), aov(frame, k, getattr(args, f"{k}_out")))
+                                                for k in AOV_FLAGS if getattr(args, f"{k}_out")])
     if args.json:
         print(json.dumps({
             "outputs": outs, "size": list(settings.size), "timings_ms": frame.timings,

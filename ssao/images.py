@@ -287,16 +287,8 @@ def _write_oiio(tmp: str, pixels: np.ndarray, oiio_type: str, names: Sequence[st
             pass
 
 
-def write_image(path, array, *, channel_names: Sequence[str] | None = None) -> None:
-    """Write ``array`` to ``path`` atomically; the format follows the extension.
-
-    ``array`` is HxW or HxWxC, float (values in [0, 1] for PNG/TIFF) or
-    uint8.  ``channel_names`` defaults to Y / YA / RGB / RGBA by channel
-    count.  Raises UserError for an unsupported extension, a missing output
-    folder or a failed write (an existing ``path`` is then left untouched),
-    ValueError/TypeError for a badly shaped or typed array.
-    """
-    path = os.fspath(path)
+def _stage(path: str, array, channel_names: Sequence[str] | None) -> str:
+    """Write ``array`` to a fresh temp file beside ``path`` (fsynced); returns the temp path."""
     ext = _check_extension(path)
     folder = _check_folder(path)
     pixels, oiio_type = _prepare_pixels(array, ext)
@@ -307,7 +299,6 @@ def write_image(path, array, *, channel_names: Sequence[str] | None = None) -> N
         names = tuple(str(n) for n in channel_names)
         if len(names) != nchannels:
             raise ValueError(f"{len(names)} channel names given for a {nchannels}-channel image")
-
     tmp = _temp_path(folder, os.path.basename(path), ext)
     try:
         _write_oiio(tmp, pixels, oiio_type, names, path)
@@ -322,13 +313,48 @@ def write_image(path, array, *, channel_names: Sequence[str] | None = None) -> N
             os.fsync(fd)
         finally:
             os.close(fd)
-        try:
-            os.replace(tmp, path)
-        except OSError as exc:
-            raise UserError(f"cannot write image {path}: {exc.strerror}") from None
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        _unlink_quietly(tmp)
         raise
+    return tmp
+
+
+def _unlink_quietly(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def write_images(items, *, channel_names: Sequence[str] | None = None) -> None:
+    """Write several images as one step: every image goes to its temp file first, and only
+    when all succeeded are they renamed onto their targets. A failure leaves every existing
+    target untouched and no temp file behind. ``items``: (path, array) pairs."""
+    staged: list[tuple[str, str]] = []
+    try:
+        for path, array in items:
+            path = os.fspath(path)
+            staged.append((_stage(path, array, channel_names), path))
+        for i, (tmp, path) in enumerate(staged):
+            try:
+                os.replace(tmp, path)
+            except OSError as exc:
+                raise UserError(f"cannot write image {path}: {exc.strerror}") from None
+            staged[i] = ("", path)
+    except BaseException:
+        for tmp, _ in staged:
+            if tmp:
+                _unlink_quietly(tmp)
+        raise
+
+
+def write_image(path, array, *, channel_names: Sequence[str] | None = None) -> None:
+    """Write ``array`` to ``path`` atomically; the format follows the extension.
+
+    ``array`` is HxW or HxWxC, float (values in [0, 1] for PNG/TIFF) or
+    uint8.  ``channel_names`` defaults to Y / YA / RGB / RGBA by channel
+    count.  Raises UserError for an unsupported extension, a missing output
+    folder or a failed write (an existing ``path`` is then left untouched),
+    ValueError/TypeError for a badly shaped or typed array.
+    """
+    write_images([(path, array)], channel_names=channel_names)

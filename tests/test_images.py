@@ -276,3 +276,21 @@ def test_check_output_path_same_file_other_spelling(tmp_path, monkeypatch):
     # a not-yet-existing output can still collide with a not-yet-existing input
     with pytest.raises(UserError):
         images.check_output_path("new.png", inputs=[tmp_path / "new.png"])
+
+
+def test_write_images_is_all_or_nothing(tmp_path):
+    import numpy as np
+    import pytest
+
+    from ssao import images
+    from ssao.errors import UserError
+
+    first = tmp_path / "a.png"
+    images.write_image(first, np.zeros((4, 4), np.float32))
+    before = first.read_bytes()
+    with pytest.raises(UserError):
+        images.write_images([(first, np.ones((4, 4), np.float32)), (tmp_path / "missing" / "b.png", np.ones((4, 4)))])
+    assert first.read_bytes() == before  # the first image was not replaced
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]  # and no temp file is left
+    images.write_images([(first, np.ones((4, 4), np.float32)), (tmp_path / "b.exr", np.ones((4, 4), np.float32))])
+    assert first.read_bytes() != before and (tmp_path / "b.exr").exists()
