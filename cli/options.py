@@ -37,6 +37,17 @@ def add_gl_options(p) -> None:
     g.add_argument("--glsl-dir", default=None, metavar="DIR", help="load shaders from DIR instead of the bundled ones")
 
 
+def add_camera_options(c) -> None:
+    """The whitepaper sample's camera controls, on a parser or an argument group."""
+    c.add_argument("--orbit", type=_floats(2), default=(0.0, 0.0), metavar="YAW,PITCH",
+                   help="orbit the camera about the scene centre, degrees; write negatives as --orbit=-30,10 (default: 0,0)")
+    c.add_argument("--zoom", type=float, default=1.0, metavar="F", help="zoom toward the centre by F (default: 1)")
+    c.add_argument("--translate", type=_floats(3), default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
+                   help="move the model along X, Y, Z in world units; negatives as --translate=-1,0,0 (default: 0,0,0)")
+    c.add_argument("--fovy", type=float, default=None, metavar="DEG",
+                   help="vertical field of view in degrees (default: the file's camera, else 60)")
+
+
 def add_render_options(p, *, size_default: str = "1600x1200") -> None:
     """Flags for settings. Each defaults to None so a preset can fill it; the help text
     shows the built-in default."""
@@ -55,14 +66,7 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
                    help="write this intermediate buffer instead of the composite")
     g.add_argument("--preset", default=None, metavar="FILE",
                    help="TOML preset with the flags' names (bundled: 6x6, 8x8, 12x6, 16x8); flags override it")
-    c = p.add_argument_group("camera")
-    c.add_argument("--orbit", type=_floats(2), default=(0.0, 0.0), metavar="YAW,PITCH",
-                   help="orbit the camera about the scene centre, degrees; write negatives as --orbit=-30,10 (default: 0,0)")
-    c.add_argument("--zoom", type=float, default=1.0, metavar="F", help="zoom toward the centre by F (default: 1)")
-    c.add_argument("--translate", type=_floats(3), default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
-                   help="move the model along X, Y, Z in world units; negatives as --translate=-1,0,0 (default: 0,0,0)")
-    c.add_argument("--fovy", type=float, default=None, metavar="DEG",
-                   help="vertical field of view in degrees (default: the file's camera, else 60)")
+    add_camera_options(p.add_argument_group("camera"))
     a = p.add_argument_group("ambient occlusion")
     a.add_argument("--technique", default=None, choices=TECHNIQUES, help=f"AO engine (default: {_AO.technique})")
     a.add_argument("--ao", dest="ao", action="store_true", default=None, help="compute AO (default; Show AO)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import sys
 
-from .options import _floats, add_scene_argument, camera_controls
+from .options import add_camera_options, add_scene_argument, camera_controls
 
 
 def register(sub) -> None:
@@ -39,13 +39,7 @@ def register(sub) -> None:
     g.add_argument("--radius-scale", type=float, default=None, metavar="S", help="multiplier on the radius (default: 1)")
     g.add_argument("--attenuation", type=float, default=None, metavar="W0",
                    help="W0 of the falloff weighting, 0..1 (default: 1)")
-    g.add_argument("--orbit", type=_floats(2), default=(0.0, 0.0), metavar="YAW,PITCH",
-                   help="orbit the camera about the scene centre, degrees (default: 0,0)")
-    g.add_argument("--zoom", type=float, default=1.0, metavar="F", help="zoom toward the centre by F (default: 1)")
-    g.add_argument("--translate", type=_floats(3), default=(0.0, 0.0, 0.0), metavar="X,Y,Z",
-                   help="move the model along X, Y, Z in world units (default: 0,0,0)")
-    g.add_argument("--fovy", type=float, default=None, metavar="DEG",
-                   help="vertical field of view in degrees (default: the file's camera, else 60)")
+    add_camera_options(g)
     p.set_defaults(func=run)
 
 
@@ -58,8 +52,6 @@ def default_depth_path(output: str) -> str:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
     from ssao import images
     from ssao.constants import ao_radius
     from ssao.errors import UserError
@@ -84,13 +76,7 @@ def run(args) -> int:
     outs = {"output": output, "depth": depth_out}
     if args.stderr_out:
         outs["stderr"] = args.stderr_out
-    seen = {}
-    for key, path in outs.items():
-        images.check_output_path(path, inputs=[scene_path])
-        rp = str(Path(path).resolve())
-        if rp in seen:
-            raise UserError(f"the same path is given for two outputs: {path}")
-        seen[rp] = key
+    images.check_output_paths(outs.values(), inputs=[scene_path])
     _embree()
     scene = load_scene(scene_path)
     scene, camera = scene_camera(scene, **camera_controls(args))

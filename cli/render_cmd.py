@@ -29,10 +29,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
     from ssao import images
-    from ssao.errors import UserError
     from ssao.outputs import aov, debug_view
     from ssao.pipeline import Renderer, scene_camera
     from ssao.scene import load_scene, resolve_scene_path
@@ -42,13 +39,7 @@ def run(args) -> int:
     output = args.output or f"{scene_path.stem}.png"
     outs = {"output": output}
     outs.update({k: getattr(args, f"{k}_out") for k in AOV_FLAGS if getattr(args, f"{k}_out")})
-    seen = {}
-    for key, path in outs.items():
-        images.check_output_path(path, inputs=[scene_path])
-        rp = str(Path(path).resolve())
-        if rp in seen:
-            raise UserError(f"the same path is given for two outputs: {path}")
-        seen[rp] = key
+    images.check_output_paths(outs.values(), inputs=[scene_path])
     scene = load_scene(scene_path)
     scene, camera = scene_camera(scene, **camera_controls(args))
     with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as renderer:

@@ -221,6 +221,17 @@ def check_output_path(path, *, inputs: Iterable = ()) -> None:
             raise UserError(f"output {path} would overwrite input {inp}")
 
 
+def check_output_paths(paths, *, inputs: Iterable = ()) -> None:
+    """check_output_path for each of several outputs, which must also be distinct files."""
+    seen = set()
+    for path in paths:
+        check_output_path(path, inputs=inputs)
+        key = os.path.realpath(os.fspath(path))
+        if key in seen:
+            raise UserError(f"the same path is given for two outputs: {path}")
+        seen.add(key)
+
+
 def _prepare_pixels(array: np.ndarray, ext: str) -> tuple[np.ndarray, str]:
     """Convert ``array`` to the pixel data and OIIO type written for ``ext``."""
     arr = np.asarray(array)

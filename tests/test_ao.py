@@ -3,7 +3,6 @@ asserts a property of the image, not a stored number."""
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest

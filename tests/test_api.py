@@ -3,7 +3,6 @@ depth convention), ambient_occlusion_texture in a caller's moderngl context, pyr
 and the code blocks of docs/api.md."""
 from __future__ import annotations
 
-import math
 import re
 import subprocess
 import sys

@@ -12,7 +12,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from ssao.reload import ChangeWatcher, LiveSession, scene_files, watch_loop
@@ -105,7 +104,7 @@ def test_typo_keeps_program_and_image_and_the_fix_is_picked_up(session_parts, gl
     first = session.step()
     assert first.ok and output.is_file()
     assert set(first.timings) >= {"scene3d", "hbao", "composite"}
-    assert f"render 1: scene3d" in logs["out"].text and f"-> {output}" in logs["out"].text
+    assert "render 1: scene3d" in logs["out"].text and f"-> {output}" in logs["out"].text
     good = output.read_bytes()
     hbao = glsl_copy / "hbao.frag"
     original = hbao.read_text()

@@ -12,7 +12,6 @@ def fullscreen_spec(fragment: str, **defines) -> ProgramSpec:
 
 def draw_fullscreen(lib, spec: ProgramSpec, fbo, textures: dict, uniforms: dict, viewport=None) -> None:
     """Bind `textures` (uniform name -> texture) to units 0.., set uniforms, draw one triangle."""
-    prog = lib.get(spec)
     values = dict(uniforms)
     for unit, (name, tex) in enumerate(textures.items()):
         tex.use(location=unit)
