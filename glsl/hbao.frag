@@ -1,23 +1,23 @@
 #version 450 core
 // Horizon-based ambient occlusion (Bavoil & Sainz 2008), formulas in shared/design/hbao_math.md.
-// Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS.
+// Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS, JITTER_TILE, ORTHO.
 #include "common/view.glsl"
+#include "common/hbao_pattern.glsl"
 
-uniform sampler2D u_depth;    // full-res linear eye depth, R32F
 uniform sampler2D u_normal;   // full-res eye-space normal
-uniform sampler2D u_jitter;   // tiled (cos a, sin a, j, unused), read at pixel mod tile
-uniform int u_ao_scale;       // full-res pixels per AO pixel (1 full res, 2 half res)
 uniform float u_radius;       // R, eye units
 uniform float u_inv_r2;       // 1 / R^2
 uniform float u_attenuation;  // W0
 uniform float u_tan_bias;
 uniform float u_sin_bias;
+uniform float u_cos_bias;
 uniform float u_ao_scale_factor; // C / (Nd * (1 - sin bias))
-uniform float u_radius_px_at_1;  // projected radius in pixels at depth 1 (ortho: at any depth)
 
 layout(location = 0) out float o_ao;
 
-const float PI = 3.14159265358979;
+// Horizons are tracked as sines, sin(h) = dz / |S - P|: one inversesqrt a sample, and the
+// comparison tan(h_s) > tan(h) is the same as sin(h_s) > sin(h) on (-pi/2, pi/2).
+const float SIN_EPS = 1e-3, COS_EPS = 0.9999995;  // sin and cos of 1e-3 rad
 
 float sin_from_tan(float t) { return t * inversesqrt(1.0 + t * t); }
 
@@ -39,100 +39,112 @@ float tangent_tan(vec3 P, vec3 N, vec2 pixel) {
     return clamp((P.z - X.z) * inversesqrt(max(dot(d, d), 1e-30)), -1e3, 1e3);
 }
 
-// Marches one image-space direction; returns its (unnormalized) occlusion.
-float march(ivec2 p, vec3 P, vec3 N, vec2 dir, float step_px, int n, float jit, float start_tan) {
-    vec2 origin = vec2(p);
+// ray_xy(pixel) = pixel * ray.xy + ray.zw (common/view.glsl, expanded): no division per sample.
+vec4 ray_coefficients() {
+    vec2 size = vec2(u_full_size);
+    return vec4(2.0 / (size * u_focal), (1.0 / size - 1.0) / u_focal);
+}
+
+// sin of tangent_tan's angle, clamped alike to |t| <= pi/2 - 1e-3. Perspective: with X the
+// plane's point on the pixel's ray, X - P is parallel to v = ray dot(N, P) - P dot(N, ray),
+// so sin t = v.z / |v| needs no division; ndp = dot(N, P).
+float tangent_sin(vec3 P, vec3 N, float ndp, vec4 ray_k, vec2 pixel) {
+#if ORTHO
+    return sin_from_tan(tangent_tan(P, N, pixel));
+#else
+    vec3 ray = vec3(pixel * ray_k.xy + ray_k.zw, 1.0);
+    float den = dot(N, ray);
+    vec3 v = ray * ndp - P * den;
+    float s = v.z * inversesqrt(max(dot(v, v), 1e-30));
+    // den >= 0 or ndp >= 0: the plane recedes past the horizon.
+    return den < 0.0 && ndp < 0.0 ? clamp(s, -COS_EPS, COS_EPS) : -COS_EPS;
+#endif
+}
+
+// Marches one image-space direction from the horizon sin_h; returns its (unnormalized)
+// occlusion. Branch-free body: llvmpipe runs every lane through both sides of a branch.
+float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
+    March m = pattern_march(pt, dir);
     float ao = 0.0;
+    float r2_max = u_radius * u_radius, falloff = u_attenuation * u_inv_r2;
 #if QUALITY == 2
     float h_prev = 0.0;
-#else
-    float tan_h = start_tan;
-    float sin_h = sin_from_tan(tan_h);
 #endif
     for (int s = 1; s <= NUM_STEPS; ++s) {
-        if (s > n) break;
-        // Snap to the texel centre that is actually read.
-        ivec2 q = ivec2(floor(origin + dir * (step_px * (float(s) + jit)) + 0.5));
-        if (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, u_full_size))) break;
-        float zs = fetch_depth(u_depth, q);
-        if (zs <= 0.0) continue;  // background never occludes
-        vec3 S = view_pos(vec2(q), zs);
-        vec3 D = S - P;
-        float r2 = dot(D, D);
-        if (r2 >= u_radius * u_radius) continue;
-        float tan_s = (P.z - S.z) * inversesqrt(max(dot(D.xy, D.xy), 1e-30));
-        float w = 1.0 - u_attenuation * r2 * u_inv_r2;
+        if (s > pt.n) break;
+        vec2 fq = pattern_texel_f(m, s);
+        ivec2 q = ivec2(fq);
+        if (pattern_outside(q)) break;
+        float zs = pattern_fetch(q);
+        vec2 xy = fq * ray_k.xy + ray_k.zw;
+#if ORTHO
+        vec3 D = vec3(xy, zs) - P;
+#else
+        vec3 D = vec3(xy * zs, zs) - P;
+#endif
+        // Background (depth 0) and samples beyond R never occlude.
+        float r2 = zs > 0.0 ? dot(D, D) : 1e30;
+        bool inside = r2 < r2_max;
+        float sin_s = -D.z * inversesqrt(max(r2, 1e-30));
+        float w = 1.0 - falloff * r2;
 #if QUALITY == 2
         // Tangent recomputed for this texel's own offset; bias added in tangent space.
-        float sin_t = sin_from_tan(tangent_tan(P, N, vec2(q)) + u_tan_bias);
-        float h = sin_from_tan(tan_s) - sin_t;
-        if (h > h_prev) {
-            ao += w * (h - h_prev);
-            h_prev = h;
-        }
+        float h = sin_s - sin_from_tan(tangent_tan(P, N, vec2(q)) + u_tan_bias);
+        float up = inside ? max(h - h_prev, 0.0) : 0.0;
+        h_prev += up;
 #else
-        if (tan_s > tan_h) {
-            float sin_s = sin_from_tan(tan_s);
-            ao += w * (sin_s - sin_h);
-            tan_h = tan_s;
-            sin_h = sin_s;
-        }
+        float up = inside ? max(sin_s - sin_h, 0.0) : 0.0;
+        sin_h += up;
 #endif
+        ao += w * up;
     }
     return ao;
 }
 
 void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy) * u_ao_scale;
-    p = min(p, u_full_size - 1);
-    float z = fetch_depth(u_depth, p);
-    if (z <= 0.0) { o_ao = 1.0; return; }  // background: skipped
-    vec3 P = view_pos(vec2(p), z);
-
-    float radius_px = u_ortho > 0.5 ? u_radius_px_at_1 : u_radius_px_at_1 / z;
-    float num_steps = min(float(NUM_STEPS), radius_px);
-    if (num_steps < 1.0) { o_ao = 1.0; return; }  // projected radius under a pixel
-    int n = int(num_steps);
-    float step_px = radius_px / float(n + 1);
-
-    vec4 rnd = texelFetch(u_jitter, ivec2(gl_FragCoord.xy) % textureSize(u_jitter, 0), 0);
-    vec2 rot = rnd.xy;
-    float jit = rnd.z;
+    Pattern pt;
+    if (!pattern_setup(pt)) { o_ao = 1.0; return; }  // background or radius under a pixel
+    vec3 P = view_pos(vec2(pt.p), pt.z);
+    vec4 ray_k = ray_coefficients();
 
 #if QUALITY != 0
 #if USE_NORMALS
-    vec3 N = to_pd_normal(texelFetch(u_normal, p, 0).xyz);
+    vec3 N = to_pd_normal(texelFetch(u_normal, pt.p, 0).xyz);
 #else
-    vec3 N = reconstruct_normal(u_depth, p, P);
+    vec3 N = reconstruct_normal(u_depth, pt.p, P);
 #endif
 #else
     vec3 N = vec3(0.0, 0.0, -1.0);
 #endif
 
+    float ndp = dot(N, P);
     float ao = 0.0;
 #if QUALITY == 0
     // Low quality: whole sphere from t = -pi/2 + bias, marched both ways per direction;
-    // the lower half sphere's occlusion is subtracted.
-    float start = tan(max(-0.5 * PI + atan(u_tan_bias), -0.5 * PI + 1e-3));
-    for (int d = 0; d < NUM_DIRECTIONS / 2; ++d) {
-        float a = 2.0 * PI * float(d) / float(NUM_DIRECTIONS);
-        vec2 dir = vec2(cos(a) * rot.x - sin(a) * rot.y, sin(a) * rot.x + cos(a) * rot.y);
-        float fwd = march(p, P, N, dir, step_px, n, jit, start);
-        float bwd = march(p, P, N, -dir, step_px, n, jit, start);
+    // the lower half sphere's occlusion is subtracted. sin(max(bias, 1e-3) - pi/2):
+    float start = -min(u_cos_bias, COS_EPS);
+    vec2 dir = pattern_first_direction(pt);
+    for (int d = 0; d < NUM_DIRECTIONS / 2; ++d, dir = pattern_next_direction(dir)) {
+        float fwd = march(pt, P, N, ray_k, dir, start);
+        float bwd = march(pt, P, N, ray_k, -dir, start);
         ao += 2.0 * max(0.5 * (fwd + bwd) - 1.0, 0.0);
     }
 #else
-    for (int d = 0; d < NUM_DIRECTIONS; ++d) {
-        float a = 2.0 * PI * float(d) / float(NUM_DIRECTIONS);
-        vec2 dir = vec2(cos(a) * rot.x - sin(a) * rot.y, sin(a) * rot.x + cos(a) * rot.y);
-        float start_tan = 0.0;
+    vec2 dir = pattern_first_direction(pt);
+    for (int d = 0; d < NUM_DIRECTIONS; ++d, dir = pattern_next_direction(dir)) {
+        float start = 0.0;
 #if QUALITY == 1
-        // Horizon starts at the tangent angle plus the bias: h0 = t + bias.
-        float t = atan(tangent_tan(P, N, vec2(p) + dir * step_px));
-        start_tan = tan(min(t + atan(u_tan_bias), 0.5 * PI - 1e-3));
+        // Horizon starts at the tangent angle plus the bias: h0 = t + bias, at most pi/2 - 1e-3.
+        float sin_t = tangent_sin(P, N, ndp, ray_k, vec2(pt.p) + dir * pt.step_px);
+        float cos_t = sqrt(1.0 - sin_t * sin_t);
+        start = sin_t * u_cos_bias + cos_t * u_sin_bias;
+        if (start > 0.0 && cos_t * u_cos_bias - sin_t * u_sin_bias < SIN_EPS) start = COS_EPS;
 #endif
-        ao += march(p, P, N, dir, step_px, n, jit, start_tan);
+        ao += march(pt, P, N, ray_k, dir, start);
     }
 #endif
     o_ao = clamp(1.0 - ao * u_ao_scale_factor, 0.0, 1.0);
+#ifdef COUNT_FETCHES
+    o_ao = float(g_fetch_count);
+#endif
 }

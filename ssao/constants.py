@@ -9,7 +9,7 @@ from .camera import Camera
 from .settings import AOSettings, BlurSettings, HBAOSettings
 
 DEFAULT_RADIUS_FRACTION = 0.05  # default R = radius_scale x 5% of the scene's bounding-box diagonal
-JITTER_TILE = 4
+JITTER_TILE = 4  # a power of two: the shaders wrap pixel coordinates with a mask
 
 
 def ao_radius(ao: AOSettings, scene_diagonal: float) -> float:
@@ -42,29 +42,40 @@ def radius_px_at_1(camera: Camera, radius: float, width: int, height: int) -> fl
     return 0.5 * radius * float(proj[1, 1]) * height
 
 
+def pattern_uniforms(ao: AOSettings, radius: float, camera: Camera, width: int, height: int) -> dict:
+    """Uniforms of the sampling pattern (glsl/common/hbao_pattern.glsl), shared by the HBAO
+    pass and its fetch-limit kernel."""
+    return {
+        **view_uniforms(camera, width, height),
+        "u_ao_scale": 2 if ao.half_res else 1,
+        "u_radius_px_at_1": radius_px_at_1(camera, radius, width, height),
+    }
+
+
 def hbao_uniforms(ao: AOSettings, hbao: HBAOSettings, radius: float, camera: Camera, width: int, height: int) -> dict:
     """Uniforms of glsl/hbao.frag."""
     bias = math.radians(hbao.angle_bias)
     return {
-        **view_uniforms(camera, width, height),
-        "u_ao_scale": 2 if ao.half_res else 1,
+        **pattern_uniforms(ao, radius, camera, width, height),
         "u_radius": float(radius),
         "u_inv_r2": 1.0 / (radius * radius),
         "u_attenuation": float(ao.attenuation),
         "u_tan_bias": math.tan(bias),
         "u_sin_bias": math.sin(bias),
+        "u_cos_bias": math.cos(bias),
         "u_ao_scale_factor": float(ao.contrast) / (ao.directions * (1.0 - math.sin(bias))),
-        "u_radius_px_at_1": radius_px_at_1(camera, radius, width, height),
     }
 
 
-def hbao_defines(ao: AOSettings, hbao: HBAOSettings, use_normals: bool = True) -> dict:
-    """Compile-time knobs of glsl/hbao.frag."""
+def hbao_defines(ao: AOSettings, hbao: HBAOSettings, use_normals: bool = True, ortho: bool = False) -> dict:
+    """Compile-time knobs of glsl/hbao.frag (and of its fetch-limit kernel)."""
     return {
         "NUM_DIRECTIONS": ao.directions,
         "NUM_STEPS": ao.steps,
         "QUALITY": {"low": 0, "normal": 1, "high": 2}[hbao.quality],
         "USE_NORMALS": 1 if use_normals else 0,
+        "JITTER_TILE": JITTER_TILE,
+        "ORTHO": 1 if ortho else 0,
     }
 
 

@@ -1,0 +1,80 @@
+// The HBAO sampling pattern: which depth texels one AO pixel reads (hbao_math.md: Step size,
+// Per-pixel random rotation). Shared by hbao.frag and fetchlimit.frag, so the fetch-limit
+// kernel reads exactly the texels, in the same order and with the same early-outs, that the
+// AO pass reads. Needs common/view.glsl. Compile-time: NUM_DIRECTIONS, NUM_STEPS, JITTER_TILE.
+uniform sampler2D u_depth;       // full-res linear eye depth, R32F
+uniform sampler2D u_jitter;      // JITTER_TILE^2 texels of (cos a, sin a, j, unused)
+uniform int u_ao_scale;          // full-res pixels per AO pixel (1 full res, 2 half res)
+uniform float u_radius_px_at_1;  // projected radius in pixels at depth 1 (ortho: at any depth)
+
+struct Pattern {
+    ivec2 p;        // full-res texel of this AO pixel
+    float z;        // its depth
+    int n;          // steps per direction
+    float step_px;  // step length in full-res pixels
+    vec2 rot;       // (cos a, sin a) of the per-pixel rotation
+    float jit;      // first-step offset, in steps
+};
+
+// Fills `pt`; false when the pixel is unoccluded without sampling: background, or a
+// projected radius under one pixel.
+bool pattern_setup(out Pattern pt) {
+    pt.p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
+    pt.z = fetch_depth(u_depth, pt.p);
+    if (pt.z <= 0.0) return false;
+    float radius_px = u_ortho > 0.5 ? u_radius_px_at_1 : u_radius_px_at_1 / pt.z;
+    float num_steps = min(float(NUM_STEPS), radius_px);
+    if (num_steps < 1.0) return false;
+    pt.n = int(num_steps);
+    pt.step_px = radius_px / float(pt.n + 1);
+    vec4 rnd = texelFetch(u_jitter, ivec2(gl_FragCoord.xy) & (JITTER_TILE - 1), 0);
+    pt.rot = rnd.xy;
+    pt.jit = rnd.z;
+    return true;
+}
+
+// Directions d = 0, 1, ... are (cos 2 pi d / Nd, sin 2 pi d / Nd) rotated by the pixel's
+// jitter angle: the first is the jitter rotation itself, each next one the previous turned
+// by 2 pi / Nd (no sin/cos per direction).
+const float DIR_COS = cos(6.28318530717959 / float(NUM_DIRECTIONS));
+const float DIR_SIN = sin(6.28318530717959 / float(NUM_DIRECTIONS));
+
+vec2 pattern_first_direction(Pattern pt) { return pt.rot; }
+
+vec2 pattern_next_direction(vec2 dir) {
+    return vec2(DIR_COS * dir.x - DIR_SIN * dir.y, DIR_SIN * dir.x + DIR_COS * dir.y);
+}
+
+// Step s (1..n) along `dir` is at p + dir * step_px * (s + jit): base + s * delta.
+struct March {
+    vec2 base;   // p + 0.5 + dir * step_px * jit (the 0.5 snaps by floor)
+    vec2 delta;  // dir * step_px
+};
+
+March pattern_march(Pattern pt, vec2 dir) {
+    March m;
+    m.delta = dir * pt.step_px;
+    m.base = vec2(pt.p) + 0.5 + m.delta * pt.jit;
+    return m;
+}
+
+// The texel read at step s, snapped to the texel centre that is read; as a float position
+// too, so a caller needs no int-to-float conversion.
+vec2 pattern_texel_f(March m, int s) {
+    return floor(m.base + m.delta * float(s));
+}
+
+// Every depth read of a march goes through pattern_fetch. With COUNT_FETCHES defined the
+// reads are counted, and both shaders write the count instead of their result (tests check
+// that the AO pass and the fetch-limit kernel read the same number of texels).
+#ifdef COUNT_FETCHES
+int g_fetch_count = 0;
+float pattern_fetch(ivec2 q) { ++g_fetch_count; return fetch_depth(u_depth, q); }
+#else
+float pattern_fetch(ivec2 q) { return fetch_depth(u_depth, q); }
+#endif
+
+// A march stops at the first texel outside the depth buffer (negative q wraps to huge).
+bool pattern_outside(ivec2 q) {
+    return any(greaterThanEqual(uvec2(q), uvec2(u_full_size)));
+}

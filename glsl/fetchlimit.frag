@@ -1,0 +1,52 @@
+#version 450 core
+// Fetch-limit kernel: the floor the HBAO pass is measured against. It reads exactly the
+// texels hbao.frag reads (common/hbao_pattern.glsl: same jitter, step lengths, step counts
+// and early-outs, the same normal fetch or depth-only reconstruction) and only sums them,
+// so its time is what the fetches alone cost at the AO resolution.
+// Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS.
+#include "common/view.glsl"
+#include "common/hbao_pattern.glsl"
+
+uniform sampler2D u_normal;
+
+layout(location = 0) out float o_ao;
+
+float march_sum(Pattern pt, vec2 dir) {
+    March m = pattern_march(pt, dir);
+    float sum = 0.0;
+    for (int s = 1; s <= NUM_STEPS; ++s) {
+        if (s > pt.n) break;
+        ivec2 q = ivec2(pattern_texel_f(m, s));
+        if (pattern_outside(q)) break;
+        sum += pattern_fetch(q);
+    }
+    return sum;
+}
+
+void main() {
+    Pattern pt;
+    if (!pattern_setup(pt)) { o_ao = 1.0; return; }
+    float sum = pt.z;
+#if QUALITY != 0
+#if USE_NORMALS
+    sum += texelFetch(u_normal, pt.p, 0).x;
+#else
+    ivec2 hi = u_full_size - 1;
+    sum += fetch_depth(u_depth, min(pt.p + ivec2(1, 0), hi)) + fetch_depth(u_depth, max(pt.p - ivec2(1, 0), ivec2(0)))
+         + fetch_depth(u_depth, min(pt.p + ivec2(0, 1), hi)) + fetch_depth(u_depth, max(pt.p - ivec2(0, 1), ivec2(0)));
+#endif
+#endif
+    vec2 dir = pattern_first_direction(pt);
+#if QUALITY == 0
+    for (int d = 0; d < NUM_DIRECTIONS / 2; ++d, dir = pattern_next_direction(dir))
+        sum += march_sum(pt, dir) + march_sum(pt, -dir);
+#else
+    for (int d = 0; d < NUM_DIRECTIONS; ++d, dir = pattern_next_direction(dir))
+        sum += march_sum(pt, dir);
+#endif
+    // Written so the fetches cannot be optimized away; the value means nothing.
+    o_ao = fract(sum);
+#ifdef COUNT_FETCHES
+    o_ao = float(g_fetch_count);
+#endif
+}

@@ -1,0 +1,544 @@
+"""`ssao bench`: the whitepaper's performance table (Bavoil & Sainz 2008, "Performance": the
+Sibenik view at 1600x1200, fps for 6x6 .. 16x8 directions x steps, full- and half-res AO,
+with and without 4xAA and blur), reproduced on this device, with a per-pass breakdown and the
+HBAO pass measured against its fetch-limit kernel in the same run.
+
+Timing. A frame is `Renderer.render(..., read_back=False)` followed by glFinish, timed by the
+wall clock; its per-pass times are the pipeline's own (`Frame.timings`). The AO pass and its
+fetch-limit kernel (glsl/fetchlimit.frag: the same texel reads, trivial arithmetic) are then
+run back to back on copies of that frame's depth and normal buffers, with the same program
+the pipeline uses, and timed by one PassTimer: GL_TIME_ELAPSED queries on a GPU; on a
+software renderer (llvmpipe), whose "GPU" is the CPU and whose timer queries report only part
+of a draw, wall clock around glFinish, plus the process CPU time, which a busy machine
+disturbs far less. Each figure is the median over the measured frames, after warm-up frames
+that also pay for shader compilation."""
+from __future__ import annotations
+
+import fnmatch
+import os
+import platform
+import statistics
+import time
+from dataclasses import dataclass
+
+from .errors import UserError
+
+# The whitepaper's three tables: (title, msaa mode, [(directions, steps, blur)]); rows are
+# full- and half-res AO.
+TABLES = (
+    ("4xAA", "4", ((6, 6, True), (8, 8, True), (8, 8, False))),
+    ("NoAA", "1", ((6, 6, True), (8, 8, True), (8, 8, False))),
+    ("NoAA", "1", ((12, 6, True), (16, 8, True), (16, 8, False))),
+)
+ROWS = ((False, "Full-Res AO"), (True, "Half-Res AO"))
+
+# The whitepaper's fps on a GeForce GTX 280 at 1600x1200, same layout (table, row, column).
+WHITEPAPER_FPS = (
+    ((31, 24, 28), (69, 62, 109)),
+    ((41, 29, 31), (135, 112, 158)),
+    ((28, 20, 21), (105, 79, 99)),
+)
+
+# Issue 8's targets, checked on the NoAA 8x8 configurations.
+TARGET_AO_OVER_LIMIT = 1.5
+TARGET_HALF_SPEEDUP = 3.5
+TARGET_BLUR_SHARE = 0.30
+
+SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "swiftshader", "lavapipe")
+# Pipeline order of the pass names in Frame.timings, for table columns; others follow.
+PASS_ORDER = ("scene3d", "resolve", "hbao", "raymarch", "edges", "blur_x", "blur_y", "blur_x_ss", "blur_y_ss",
+              "composite")
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """One cell of the whitepaper's tables."""
+
+    table: str        # "4xAA" or "NoAA"
+    msaa: str         # MSAA mode ("1" or "4")
+    half_res: bool
+    directions: int
+    steps: int
+    blur: bool
+
+    @property
+    def column(self) -> str:
+        return f"{self.directions}x{self.steps}" + ("" if self.blur else " NoBlur")
+
+    @property
+    def row(self) -> str:
+        return ROWS[1][1] if self.half_res else ROWS[0][1]
+
+    @property
+    def id(self) -> str:
+        """A name for --configs patterns, e.g. noaa-half-8x8-noblur."""
+        return (f"{self.table.lower()}-{'half' if self.half_res else 'full'}-{self.directions}x{self.steps}"
+                + ("" if self.blur else "-noblur"))
+
+    def overrides(self) -> dict:
+        return {"msaa": self.msaa, "half_res": self.half_res, "directions": self.directions,
+                "steps": self.steps, "blur": self.blur}
+
+
+def configurations(patterns: str | None = None) -> list[BenchConfig]:
+    """The 18 cells in table order (each table: full-res row, then half-res row), optionally
+    only those whose id matches one of the comma-separated fnmatch `patterns`."""
+    out = [BenchConfig(title, msaa, half, d, s, blur)
+           for title, msaa, cols in TABLES for half, _ in ROWS for d, s, blur in cols]
+    if patterns:
+        pats = [p.strip().lower() for p in patterns.split(",") if p.strip()]
+        out = [c for c in out if any(fnmatch.fnmatchcase(c.id, p) for p in pats)]
+        if not out:
+            ids = ", ".join(c.id for c in configurations())
+            raise UserError(f"--configs {patterns!r} matches no configuration (ids: {ids})")
+    return out
+
+
+def is_software(ctx) -> bool:
+    name = str(ctx.info.get("GL_RENDERER", "")).lower()
+    return any(k in name for k in SOFTWARE_RENDERERS)
+
+
+class PassTimer:
+    """Times one GL submission. GPU: a GL_TIME_ELAPSED query. Software renderer: wall clock
+    and process CPU time around glFinish (llvmpipe's queries cover only part of a draw)."""
+
+    INVALID = 0xFFFFFFFF
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+        self.software = is_software(ctx)
+        self._query = None if self.software else ctx.query(time=True)
+
+    @property
+    def method(self) -> str:
+        return ("wall clock around glFinish (software renderer), plus process CPU time" if self.software
+                else "GL_TIME_ELAPSED timer query")
+
+    def time(self, fn) -> tuple[float, float | None]:
+        """(ms, CPU ms or None) of fn()."""
+        ctx = self.ctx
+        ctx.finish()
+        t0, c0 = time.perf_counter(), time.process_time()
+        if self.software:
+            fn()
+            ctx.finish()
+            return (time.perf_counter() - t0) * 1e3, (time.process_time() - c0) * 1e3
+        with self._query:
+            fn()
+        ns = self._query.elapsed
+        if ns >= self.INVALID:
+            ctx.finish()
+            return (time.perf_counter() - t0) * 1e3, None
+        return ns / 1e6, None
+
+    def release(self) -> None:
+        if self._query is not None and hasattr(self._query, "release"):
+            self._query.release()
+        self._query = None
+
+
+class KernelPair:
+    """The HBAO pass and its fetch-limit kernel on copies of one frame's depth and normal
+    buffers, drawn into an AO-resolution R16F target like the pipeline's."""
+
+    def __init__(self, renderer, frame, camera, settings):
+        import moderngl
+        import numpy as np
+
+        from . import constants
+
+        ctx = self.ctx = renderer.ctx
+        self.lib, self.camera, self.settings, self.radius = renderer.lib, camera, settings, frame.radius
+        w, h = self.size = settings.size
+        nearest = (moderngl.NEAREST, moderngl.NEAREST)
+        # Row 0 of the Frame's images is the top; GL's is the bottom.
+        self.depth = ctx.texture((w, h), 1, np.ascontiguousarray(frame.depth[::-1]).tobytes(), dtype="f4")
+        n = np.concatenate([frame.normal[::-1], np.zeros((h, w, 1), np.float32)], axis=-1)
+        # Float data into the pipeline's RGBA8_SNORM format: the same bytes to fetch.
+        self.normal = ctx.texture((w, h), 4, np.ascontiguousarray(n, dtype=np.float32).tobytes(), dtype="f4",
+                                  internal_format=0x8F97)
+        self.depth.filter = self.normal.filter = nearest
+        jit = constants.jitter_data(settings.ao.seed, settings.ao.directions)
+        self.jitter = ctx.texture(jit.shape[1::-1], 4, jit.tobytes(), dtype="f4")
+        self.target = ctx.texture(constants.ao_size(w, h, settings.ao.half_res), 1, dtype="f2")
+        self.fbo = ctx.framebuffer([self.target])
+
+    def ao(self) -> None:
+        from .passes import hbao as hbao_pass
+
+        s = self.settings
+        hbao_pass.run(self.lib, self.fbo, self.depth, self.normal, self.jitter, s.ao, s.hbao, self.radius,
+                      self.camera, self.size)
+
+    def fetch_limit(self) -> None:
+        from .passes import fetchlimit
+
+        s = self.settings
+        fetchlimit.run(self.lib, self.fbo, self.depth, self.normal, self.jitter, s.ao, s.hbao, self.radius,
+                       self.camera, self.size)
+
+    def read(self):
+        """The last kernel's output, top row first (the AO pass's equals Frame.ao_raw)."""
+        import numpy as np
+
+        w, h = self.target.size
+        return np.frombuffer(self.fbo.read(components=1, dtype="f4"), np.float32).reshape(h, w)[::-1].copy()
+
+    def release(self) -> None:
+        for obj in (self.fbo, self.target, self.jitter, self.normal, self.depth):
+            obj.release()
+
+
+def _median(values):
+    return float(statistics.median(values)) if values else None
+
+
+def _paired_median(num, den):
+    return _median([a / b for a, b in zip(num, den) if b > 0])
+
+
+def machine_info(ctx) -> dict:
+    """The device and host the numbers belong to."""
+    from .context import capabilities
+
+    caps = capabilities(ctx)
+    cpu = platform.processor() or ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {
+        "renderer": caps["renderer"], "vendor": caps["vendor"], "gl_version": caps["gl_version"],
+        "device": f"{caps['renderer']} | {caps['gl_version']}",
+        "software": is_software(ctx), "cpu": cpu, "cpu_count": os.cpu_count(),
+        "python": platform.python_version(), "platform": platform.platform(),
+    }
+
+
+class ConfigRun:
+    """One configuration's measurements: prepare() warms it up and copies its inputs for the
+    kernels; each sample() is one timed round of (frame, AO pass, fetch-limit kernel)."""
+
+    def __init__(self, renderer, scene, camera, config: BenchConfig, size, timer: PassTimer):
+        from .settings import RenderSettings
+
+        self.renderer, self.scene, self.camera, self.config, self.timer = renderer, scene, camera, config, timer
+        self.settings = RenderSettings().with_overrides(size=size, **config.overrides())
+        renderer.check(self.settings)
+        self.pair = None
+        self.frame_ms, self.passes, self.ao_ms, self.fl_ms, self.ao_cpu, self.fl_cpu = [], {}, [], [], [], []
+
+    def prepare(self, warmup: int) -> None:
+        r, s = self.renderer, self.settings
+        for _ in range(warmup):
+            r.render(self.scene, self.camera, s, read_back=False)
+        frame = r.render(self.scene, self.camera, s)  # the kernels' inputs
+        self.pair = KernelPair(r, frame, self.camera, s)
+        for fn in (self.pair.ao, self.pair.fetch_limit):  # compile and warm both
+            for _ in range(max(warmup, 1)):
+                self.timer.time(fn)
+
+    def sample(self) -> None:
+        ctx = self.renderer.ctx
+        ctx.finish()
+        t0 = time.perf_counter()
+        f = self.renderer.render(self.scene, self.camera, self.settings, read_back=False)
+        ctx.finish()
+        self.frame_ms.append((time.perf_counter() - t0) * 1e3)
+        for name, ms in f.timings.items():
+            self.passes.setdefault(name, []).append(ms)
+        a, ac = self.timer.time(self.pair.ao)
+        b, bc = self.timer.time(self.pair.fetch_limit)
+        self.ao_ms.append(a)
+        self.fl_ms.append(b)
+        if ac is not None and bc is not None:
+            self.ao_cpu.append(ac)
+            self.fl_cpu.append(bc)
+
+    def release(self) -> None:
+        if self.pair is not None:
+            self.pair.release()
+            self.pair = None
+
+    def record(self) -> dict:
+        c, s = self.config, self.settings
+        fm = _median(self.frame_ms)
+        rec = {
+            "id": c.id, "table": c.table, "row": c.row, "column": c.column,
+            "msaa": s.msaa.samples, "msaa_mode": c.msaa, "half_res": c.half_res,
+            "directions": c.directions, "steps": c.steps, "blur": c.blur,
+            "frame_ms": fm, "fps": 1000.0 / fm if fm else None,
+            "passes": {k: _median(v) for k, v in self.passes.items()},
+            "ao_pass_ms": _median(self.ao_ms), "fetch_limit_ms": _median(self.fl_ms),
+            # Median of the per-round ratios: the two kernels ran back to back, so a change of
+            # load on the machine hits both.
+            "ao_over_limit": _median([a / b for a, b in zip(self.ao_ms, self.fl_ms) if b > 0]),
+            "samples": {"frame_ms": self.frame_ms, "passes": self.passes, "ao_pass_ms": self.ao_ms,
+                        "fetch_limit_ms": self.fl_ms},
+        }
+        if self.ao_cpu:
+            rec["cpu_time"] = {"ao_pass_ms": _median(self.ao_cpu), "fetch_limit_ms": _median(self.fl_cpu),
+                               "ao_over_limit": _median([a / b for a, b in zip(self.ao_cpu, self.fl_cpu) if b > 0])}
+        return rec
+
+
+def blur_ms(record: dict) -> float:
+    """The blur passes of a record (blur_x, blur_y and their MSAA-edge variants)."""
+    return sum(ms for name, ms in record["passes"].items() if name.startswith("blur"))
+
+
+def targets(records: list[dict]) -> list[dict]:
+    """Issue 8's three ratios, from the NoAA 8x8 records (None where a record is missing)."""
+    by_id = {r["id"]: r for r in records}
+    full, half = by_id.get("noaa-full-8x8"), by_id.get("noaa-half-8x8")
+    out = []
+    ratio = full["ao_over_limit"] if full else None
+    cpu = full.get("cpu_time", {}).get("ao_over_limit") if full else None
+    out.append({"name": "HBAO normal 8x8 AO pass / its fetch-limit kernel (Full-Res, NoAA)",
+                "value": ratio, "cpu_time_value": cpu, "goal": f"<= {TARGET_AO_OVER_LIMIT}x",
+                "met": None if ratio is None else ratio <= TARGET_AO_OVER_LIMIT, "unit": "x"})
+    # Rounds are interleaved over the configurations, so round i of two records ran close in
+    # time: per-round ratios, then their median.
+    speed = _paired_median(full["samples"]["frame_ms"], half["samples"]["frame_ms"]) if full and half else None
+    out.append({"name": "Full-Res frame / Half-Res frame (8x8, NoAA)", "value": speed,
+                "goal": f">= {TARGET_HALF_SPEEDUP}x",
+                "met": None if speed is None else speed >= TARGET_HALF_SPEEDUP, "unit": "x"})
+    share = None
+    if half:
+        blur = [sum(v) for v in zip(*[ms for n, ms in half["samples"]["passes"].items() if n.startswith("blur")])]
+        share = _paired_median(blur, half["samples"]["frame_ms"]) if blur else 0.0
+    out.append({"name": "blur / Half-Res frame (8x8, NoAA)", "value": share,
+                "goal": f"<= {TARGET_BLUR_SHARE:.0%}",
+                "met": None if share is None else share <= TARGET_BLUR_SHARE, "unit": "%"})
+    return out
+
+
+def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, warmup: int = 1,
+              configs: str | None = None, backend: str = "auto", device: int | None = None,
+              glsl_dir=None, progress=None) -> dict:
+    """Run every configuration (or those matching `configs`) and return the result dict that
+    `ssao bench --json` writes. `progress(text)` is called after each configuration."""
+    from .pipeline import Renderer, scene_camera
+    from .scene import load_scene, resolve_scene_path
+    from .settings import parse_size
+
+    if frames < 1:
+        raise UserError(f"--frames must be at least 1, got {frames}")
+    if warmup < 0:
+        raise UserError(f"--warmup must be at least 0, got {warmup}")
+    w, h = parse_size(size)
+    chosen = configurations(configs)
+    path = resolve_scene_path(scene)
+    sc, cam = scene_camera(load_scene(path))
+    t_start = time.perf_counter()
+    # One Renderer per (MSAA, half-res) on one context keeps every configuration's targets
+    # allocated, so the measured rounds can be interleaved over the configurations (a change
+    # of load on the machine then hits all of them alike) without reallocating in a frame.
+    with Renderer(backend=backend, device=device, glsl_dir=glsl_dir) as base:
+        timer = PassTimer(base.ctx)
+        renderers = {}
+        runs = []
+        try:
+            info = machine_info(base.ctx)
+            for cfg in chosen:
+                key = (cfg.msaa, cfg.half_res)
+                if key not in renderers:
+                    renderers[key] = base if not renderers else Renderer(base.ctx, glsl_dir=glsl_dir)
+                runs.append(ConfigRun(renderers[key], sc, cam, cfg, (w, h), timer))
+            for run in runs:
+                run.prepare(warmup)
+            for i in range(frames):
+                t0 = time.perf_counter()
+                for run in runs:
+                    run.sample()
+                if progress:
+                    progress(f"round {i + 1}/{frames} over {len(runs)} configurations: "
+                             f"{time.perf_counter() - t0:.1f} s")
+            records = [run.record() for run in runs]
+        finally:
+            for run in runs:
+                run.release()
+            for r in renderers.values():
+                if r is not base:
+                    r.release()
+            timer.release()
+    if progress:
+        for i, rec in enumerate(records):
+            progress(f"[{i + 1}/{len(records)}] {rec['table']} {rec['row']} {rec['column']}: "
+                     f"{rec['frame_ms']:.1f} ms/frame, AO pass {rec['ao_pass_ms']:.1f} ms = "
+                     f"{rec['ao_over_limit']:.2f}x its fetch limit ({rec['fetch_limit_ms']:.1f} ms)")
+    return {
+        "scene": path.stem, "size": [w, h], "frames": frames, "warmup": warmup,
+        "timer": timer.method, "machine": info, "device": info["device"],
+        "wall_s": time.perf_counter() - t_start,
+        "records": records, "targets": targets(records),
+        "whitepaper": {"device": "GeForce GTX 280", "size": [1600, 1200], "fps": _whitepaper_by_id()},
+    }
+
+
+def _whitepaper_by_id() -> dict:
+    out = {}
+    for (title, msaa, cols), fps_rows in zip(TABLES, WHITEPAPER_FPS):
+        for (half, _), fps in zip(ROWS, fps_rows):
+            for (d, s, blur), v in zip(cols, fps):
+                out[BenchConfig(title, msaa, half, d, s, blur).id] = v
+    return out
+
+
+# --- output ---------------------------------------------------------------------------------
+def pass_names(records: list[dict]) -> list[str]:
+    """Every pass name in the records, in pipeline order."""
+    seen: list[str] = []
+    for r in records:
+        seen += [n for n in r["passes"] if n not in seen]
+    order = {n: i for i, n in enumerate(PASS_ORDER)}
+    return sorted(seen, key=lambda n: (order.get(n, len(order)), seen.index(n)))
+
+
+def _cell(rec: dict | None) -> str:
+    if rec is None:
+        return "-"
+    return f"{rec['frame_ms']:.1f} ms ({rec['fps']:.2f} fps)"
+
+
+def _fmt(v, unit):
+    if v is None:
+        return "n/a"
+    return f"{v:.0%}" if unit == "%" else f"{v:.2f}x"
+
+
+def markdown(result: dict) -> str:
+    """The whitepaper's layout with this device's numbers, the per-pass breakdown and the
+    targets, as markdown."""
+    w, h = result["size"]
+    by_id = {r["id"]: r for r in result["records"]}
+    m = result["machine"]
+    lines = [f"## ssao bench: {result['scene']} at {w}x{h}", "",
+             f"Device: {m['device']}  ", f"Host: {m['cpu'] or '?'}, {m['cpu_count']} logical CPUs  ",
+             f"Median of {result['frames']} frame(s) per configuration, measured in interleaved rounds over "
+             f"the configurations, after {result['warmup']} warm-up frame(s) each; "
+             f"ms per frame (fps). Timer: {result['timer']}.", ""]
+    for title, msaa, cols in TABLES:
+        cfgs = [[BenchConfig(title, msaa, half, d, s, blur) for d, s, blur in cols] for half, _ in ROWS]
+        if not any(c.id in by_id for row in cfgs for c in row):
+            continue
+        lines.append(f"| {w}x{h} {title} | " + " | ".join(c.column for c in cfgs[0]) + " |")
+        lines.append("|---|" + "---|" * len(cols))
+        for row in cfgs:
+            lines.append(f"| {row[0].row} | " + " | ".join(_cell(by_id.get(c.id)) for c in row) + " |")
+        wp = result["whitepaper"]["fps"]
+        lines += ["", f"Whitepaper, {result['whitepaper']['device']} at 1600x1200: "
+                  + "; ".join(f"{row[0].row} " + " / ".join(str(wp[c.id]) for c in row) + " fps" for row in cfgs), ""]
+    names = pass_names(result["records"])
+    lines += ["### Per-pass breakdown (median ms)", "",
+              "| configuration | " + " | ".join(names) + " | frame | AO pass | fetch limit | AO / limit |",
+              "|---|" + "---:|" * (len(names) + 4)]
+    for r in result["records"]:
+        cells = [f"{r['passes'][n]:.1f}" if n in r["passes"] else "-" for n in names]
+        cpu = r.get("cpu_time")
+        ratio = f"{r['ao_over_limit']:.2f}x" + (f" (CPU {cpu['ao_over_limit']:.2f}x)" if cpu else "")
+        lines.append(f"| {r['table']} {r['row']} {r['column']} | " + " | ".join(cells)
+                     + f" | {r['frame_ms']:.1f} | {r['ao_pass_ms']:.1f} | {r['fetch_limit_ms']:.1f} | {ratio} |")
+    lines += ["", "### Targets", "", "| target | measured | goal | met |", "|---|---:|---|---|"]
+    for t in result["targets"]:
+        v = _fmt(t["value"], t["unit"])
+        if t.get("cpu_time_value") is not None:
+            v += f" (CPU time {_fmt(t['cpu_time_value'], t['unit'])})"
+        met = "n/a" if t["met"] is None else ("yes" if t["met"] else "no")
+        lines.append(f"| {t['name']} | {v} | {t['goal']} | {met} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_json(path, result: dict) -> None:
+    """Write atomically: a temporary file in the same folder, then a rename."""
+    import json
+
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(json.dumps(result, indent=2) + "\n")
+
+    _atomic_write(path, write)
+
+
+def plot(path, result: dict) -> None:
+    """Bar chart: stacked per-pass ms per configuration, with the fetch limit marked beside
+    each AO pass; a second panel with AO pass / fetch limit against the target."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    recs = result["records"]
+    labels = [f"{r['table']} {'half' if r['half_res'] else 'full'} {r['column']}" for r in recs]
+    names = pass_names(recs)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(14, 0.45 * len(recs) + 2.5),
+                                  gridspec_kw={"width_ratios": [3, 1]}, sharey=True)
+    ys = range(len(recs))
+    left = [0.0] * len(recs)
+    cmap = plt.get_cmap("tab10")
+    for i, n in enumerate(names):
+        vals = [r["passes"].get(n, 0.0) for r in recs]
+        ax.barh(ys, vals, left=left, color=cmap(i % 10), label=n, height=0.7)
+        left = [a + b for a, b in zip(left, vals)]
+    # The fetch limit drawn inside the hbao segment, from where that segment starts.
+    starts = [sum(r["passes"].get(n, 0.0) for n in names[:names.index("hbao")]) if "hbao" in names else 0.0
+              for r in recs]
+    ax.scatter([s + r["fetch_limit_ms"] for s, r in zip(starts, recs)], ys, marker="|", s=250, color="black",
+               zorder=3, label="hbao's fetch limit")
+    ax.set_yticks(list(ys), labels)
+    ax.invert_yaxis()
+    w, h = result["size"]
+    ax.set_xlabel("ms per frame (median)")
+    ax.set_title(f"ssao bench: {result['scene']} {w}x{h} on {result['machine']['renderer']}", fontsize=10)
+    ax.legend(loc="lower right", fontsize=8)
+    ax2.barh(ys, [r["ao_over_limit"] for r in recs], color="grey", height=0.7)
+    ax2.axvline(TARGET_AO_OVER_LIMIT, color="red", linestyle="--", label=f"target {TARGET_AO_OVER_LIMIT}x")
+    ax2.set_xlabel("HBAO pass / fetch limit")
+    ax2.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    ext = os.path.splitext(str(path))[1].lower().lstrip(".") or "png"
+    try:
+        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format=ext))
+    finally:
+        plt.close(fig)
+
+
+def check_output(path, kind: str) -> None:
+    """Validate an output path before the (long) run: its folder exists, it is no folder,
+    and a plot has an extension matplotlib writes."""
+    p = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(p))
+    if os.path.isdir(p):
+        raise UserError(f"{kind} output {p} is a folder")
+    if not os.path.isdir(folder):
+        raise UserError(f"{kind} output folder does not exist: {folder}")
+    if kind == "plot":
+        ext = os.path.splitext(p)[1].lower()
+        if ext not in (".png", ".svg", ".pdf"):
+            raise UserError(f"plot output must end in .png, .svg or .pdf, got {p}")
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise UserError("--plot needs matplotlib: pip install 'ssao[plot]'") from None
+
+
+def _atomic_write(path, write) -> None:
+    import tempfile
+
+    p = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(p))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(p)[1], dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,136 @@
+"""`ssao bench`: the whitepaper's table layout, the JSON records and the plot, the fetch-limit
+kernel's equivalence with the AO pass. Tiny sizes and one frame: timings are never asserted."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from ssao import bench, constants
+from ssao.passes.common import draw_fullscreen, fullscreen_spec
+from ssao.pipeline import scene_camera
+from ssao.scene import load_scene
+from ssao.settings import RenderSettings
+
+RECORD_KEYS = {"msaa", "half_res", "directions", "steps", "blur", "frame_ms", "passes", "fetch_limit_ms"}
+# The whitepaper's columns per table (directions x steps), in order.
+LAYOUT = [("4xAA", ["6x6", "8x8", "8x8 NoBlur"]), ("NoAA", ["6x6", "8x8", "8x8 NoBlur"]),
+          ("NoAA", ["12x6", "16x8", "16x8 NoBlur"])]
+
+
+@pytest.fixture(scope="module")
+def bench_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    js, png = out / "bench.json", out / "bench.png"
+    r = run_cli("bench", "--size", "64x48", "--frames", "1", "--warmup", "0", "--json", js, "--plot", png,
+                timeout=300)
+    assert r.returncode == 0, r.stderr
+    return r, json.loads(js.read_text()), png
+
+
+def test_json_has_a_complete_record_for_every_configuration(bench_run):
+    _, data, _ = bench_run
+    recs = data["records"]
+    assert len(recs) == 18
+    want = {(msaa, half, d, s, blur) for title, msaa, cols in [("4xAA", 4, [(6, 6, 1), (8, 8, 1), (8, 8, 0)]),
+                                                                ("NoAA", 1, [(6, 6, 1), (8, 8, 1), (8, 8, 0)]),
+                                                                ("NoAA", 1, [(12, 6, 1), (16, 8, 1), (16, 8, 0)])]
+            for half in (False, True) for d, s, blur in cols}
+    assert {(r["msaa"], r["half_res"], r["directions"], r["steps"], r["blur"]) for r in recs} == want
+    for r in recs:
+        assert RECORD_KEYS <= set(r), r.keys()
+        assert isinstance(r["half_res"], bool) and isinstance(r["blur"], bool)
+        assert r["frame_ms"] > 0 and r["fetch_limit_ms"] > 0 and r["ao_pass_ms"] > 0
+        assert {"scene3d", "hbao", "composite"} <= set(r["passes"])
+        assert all(isinstance(v, float) for v in r["passes"].values())
+        assert ("resolve" in r["passes"]) == (r["msaa"] > 1)
+        assert any(n.startswith("blur") for n in r["passes"]) == r["blur"]
+    assert data["size"] == [64, 48] and data["scene"] == "nave" and data["frames"] == 1
+    assert "llvmpipe" in data["device"] or data["device"]
+    assert [t["name"] for t in data["targets"]] and all(t["value"] is not None for t in data["targets"])
+
+
+def test_markdown_reproduces_the_whitepaper_layout(bench_run):
+    r, _, _ = bench_run
+    lines = r.stdout.splitlines()
+    headers = [i for i, line in enumerate(lines) if line.startswith("| 64x48 ")]
+    assert len(headers) == 3
+    for i, (title, cols) in zip(headers, LAYOUT):
+        assert lines[i] == f"| 64x48 {title} | " + " | ".join(cols) + " |"
+        assert lines[i + 2].startswith("| Full-Res AO | ") and lines[i + 3].startswith("| Half-Res AO | ")
+        for row in lines[i + 2:i + 4]:
+            cells = row.strip("|").split("|")[1:]
+            assert len(cells) == 3 and all(" ms (" in c and "fps)" in c for c in cells)
+    assert "### Per-pass breakdown (median ms)" in r.stdout and "| AO / limit |" in r.stdout
+    assert "### Targets" in r.stdout and "Device: " in r.stdout
+    assert "[18/18]" in r.stderr  # progress on stderr, the table alone on stdout
+
+
+def test_plot_is_a_png(bench_run):
+    _, _, png = bench_run
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_configs_filter_and_ids():
+    ids = [c.id for c in bench.configurations()]
+    assert len(ids) == len(set(ids)) == 18
+    assert [c.id for c in bench.configurations("noaa-*-8x8")] == ["noaa-full-8x8", "noaa-half-8x8"]
+    assert {c.column for c in bench.configurations("4xaa-*")} == {"6x6", "8x8", "8x8 NoBlur"}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--size", "0x10"], "size"),
+    (["--frames", "0"], "--frames"),
+    (["--configs", "nothing-*"], "matches no configuration"),
+    (["--plot", "{tmp}/b.jpg"], ".png"),
+    (["--json", "{tmp}/missing/b.json"], "folder does not exist"),
+])
+def test_bad_input_is_one_error_line_and_writes_nothing(tmp_path, args, message):
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    r = run_cli("bench", "--size", "16x12", "--frames", "1", "--warmup", "0", "--configs", "noaa-full-6x6",
+                *args)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.startswith("error:") and len(r.stderr.strip().splitlines()) == 1 and message in r.stderr
+    assert "Traceback" not in r.stderr and list(tmp_path.iterdir()) == []
+
+
+def _draw(renderer, pair, shader, s, **defines):
+    """One of the two kernels with extra defines; its output."""
+    spec = fullscreen_spec(shader, **constants.hbao_defines(s.ao, s.hbao), **defines)
+    uniforms = (constants.hbao_uniforms(s.ao, s.hbao, pair.radius, pair.camera, *s.size) if shader == "hbao.frag"
+                else constants.pattern_uniforms(s.ao, pair.radius, pair.camera, *s.size))
+    draw_fullscreen(renderer.lib, spec, pair.fbo,
+                    {"u_depth": pair.depth, "u_normal": pair.normal, "u_jitter": pair.jitter}, uniforms)
+    return pair.read()
+
+
+CASES = [dict(), dict(half_res=True, directions=6, steps=6), dict(quality="low"),
+         dict(quality="high", directions=4, msaa="4")]
+CASE_IDS = ["normal-8x8", "half-6x6", "low", "high-msaa4"]
+
+
+@pytest.fixture(params=CASES, ids=CASE_IDS)
+def kernels(request, renderer):
+    scene, cam = scene_camera(load_scene("room"))
+    s = RenderSettings(width=96, height=72).with_overrides(**{"directions": 8, "steps": 8, "blur": False,
+                                                              **request.param})
+    frame = renderer.render(scene, cam, s)
+    pair = bench.KernelPair(renderer, frame, cam, s)
+    yield frame, pair, s
+    pair.release()
+
+
+def test_the_bench_times_the_pipelines_ao_pass_on_the_frames_inputs(kernels):
+    frame, pair, _ = kernels
+    pair.ao()
+    assert np.array_equal(pair.read(), frame.ao_raw)
+
+
+def test_fetch_limit_reads_the_texels_the_ao_pass_reads(renderer, kernels):
+    _, pair, s = kernels
+    ao_reads = _draw(renderer, pair, "hbao.frag", s, COUNT_FETCHES=1)
+    fl_reads = _draw(renderer, pair, "fetchlimit.frag", s, COUNT_FETCHES=1)
+    assert np.array_equal(ao_reads, fl_reads)
+    assert ao_reads.max() > s.ao.steps  # the count covers real marches, several directions deep
