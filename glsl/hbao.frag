@@ -13,7 +13,7 @@ uniform float u_sin_bias;
 uniform float u_cos_bias;
 uniform float u_ao_scale_factor; // C / (Nd * (1 - sin bias))
 
-layout(location = 0) out float o_ao;
+layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth): one fetch per blur tap
 
 // Horizons are tracked as sines, sin(h) = dz / |S - P|: one inversesqrt a sample, and the
 // comparison tan(h_s) > tan(h) is the same as sin(h_s) > sin(h) on (-pi/2, pi/2).
@@ -103,7 +103,7 @@ float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
 
 void main() {
     Pattern pt;
-    if (!pattern_setup(pt)) { o_ao = 1.0; return; }  // background or radius under a pixel
+    if (!pattern_setup(pt)) { o_ao = vec2(1.0, max(pt.z, 0.0)); return; }  // background or radius under a pixel
     vec3 P = view_pos(vec2(pt.p), pt.z);
     vec4 ray_k = ray_coefficients();
 
@@ -143,8 +143,8 @@ void main() {
         ao += march(pt, P, N, ray_k, dir, start);
     }
 #endif
-    o_ao = clamp(1.0 - ao * u_ao_scale_factor, 0.0, 1.0);
+    o_ao = vec2(clamp(1.0 - ao * u_ao_scale_factor, 0.0, 1.0), pt.z);
 #ifdef COUNT_FETCHES
-    o_ao = float(g_fetch_count);
+    o_ao = vec2(float(g_fetch_count), pt.z);
 #endif
 }

@@ -13,14 +13,14 @@ uniform float u_radius;
 uniform float u_attenuation;
 uniform float u_contrast;
 
-layout(location = 0) out float o_ao;
+layout(location = 0) out vec2 o_ao;  // (AO, own depth), as hbao.frag
 
 const float PI = 3.14159265358979;
 
 void main() {
     ivec2 p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
     float z = fetch_depth(u_depth, p);
-    if (z <= 0.0) { o_ao = 1.0; return; }
+    if (z <= 0.0) { o_ao = vec2(1.0, 0.0); return; }
     vec3 P = view_pos(vec2(p), z);
     vec3 N = to_pd_normal(texelFetch(u_normal, p, 0).xyz);
     vec3 T = normalize(abs(N.x) < 0.9 ? cross(N, vec3(1, 0, 0)) : cross(N, vec3(0, 1, 0)));
@@ -60,5 +60,5 @@ void main() {
         }
     }
     occlusion /= float(NUM_DIRECTIONS * RAYS_PER_DIR);
-    o_ao = clamp(1.0 - occlusion * u_contrast, 0.0, 1.0);
+    o_ao = vec2(clamp(1.0 - occlusion * u_contrast, 0.0, 1.0), z);
 }

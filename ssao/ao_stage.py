@@ -25,9 +25,10 @@ class AOStage:
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
-            t["ao_raw"] = c.texture(aosize, 1, dtype="f2")
-            t["ao_tmp"] = c.texture(size, 1, dtype="f2")
-            t["ao_blur"] = c.texture(size, 1, dtype="f2")
+            # RG32F: (AO, the depth it belongs to), read by the blur in one fetch.
+            t["ao_raw"] = c.texture(aosize, 2, dtype="f4")
+            t["ao_tmp"] = c.texture(size, 2, dtype="f4")
+            t["ao_blur"] = c.texture(size, 2, dtype="f4")
             for k in ("ao_raw", "ao_tmp", "ao_blur"):
                 t["fbo_" + k] = c.framebuffer([t[k]])
             if edges:

@@ -340,7 +340,7 @@ def _ao_numpy(st, lin, nrm, bg, cam, s, radius):
     ntex = st.upload("normal", np.concatenate([nrm, np.zeros((h, w, 1), np.float32)], -1), 4) \
         if nrm is not None else None
     tex, scale = _run_stage(st, dtex, ntex, cam, s, radius)
-    a = np.frombuffer(tex.read(), dtype=np.float16).reshape(tex.height, tex.width)[::-1].astype(np.float32)
+    a = np.frombuffer(tex.read(), dtype=np.float32).reshape(tex.height, tex.width, 2)[::-1, :, 0]
     if scale > 1:  # half-res AO without blur: nearest upsample, crop the rounded-up edge
         a = np.repeat(np.repeat(a, scale, 0), scale, 1)[a.shape[0] * scale - h:, :w]
     return np.where(bg, np.float32(1.0), a).astype(np.float32)
@@ -351,7 +351,7 @@ def ambient_occlusion_texture(ctx, depth_texture, normal_texture=None, *, projec
                               **overrides: Any):
     """AO on the GPU in the caller's moderngl context: `depth_texture` is a 1-channel float
     texture of linear eye depth (0 = background), `normal_texture` optional, GL eye space.
-    Returns a moderngl.Texture (R16F, full size; half size when half_res=True and blur is off)
+    Returns a moderngl.Texture (RG32F: R = AO, G = the linear depth it belongs to; full size; half size when half_res=True and blur is off)
     owned by this module: it is overwritten by the next call on this context and freed by
     `release(ctx)`. Copy it if you keep it. The caller's bound framebuffer is restored.
     `radius` (eye units) is required unless the settings carry one."""

@@ -140,7 +140,7 @@ class PassTimer:
 
 class KernelPair:
     """The HBAO pass and its fetch-limit kernel on copies of one frame's depth and normal
-    buffers, drawn into an AO-resolution R16F target like the pipeline's."""
+    buffers, drawn into an AO-resolution target."""
 
     def __init__(self, renderer, frame, camera, settings):
         import moderngl
@@ -161,7 +161,7 @@ class KernelPair:
         self.depth.filter = self.normal.filter = nearest
         jit = constants.jitter_data(settings.ao.seed, settings.ao.directions)
         self.jitter = ctx.texture(jit.shape[1::-1], 4, jit.tobytes(), dtype="f4")
-        self.target = ctx.texture(constants.ao_size(w, h, settings.ao.half_res), 1, dtype="f2")
+        self.target = ctx.texture(constants.ao_size(w, h, settings.ao.half_res), 2, dtype="f4")  # as AOStage
         self.fbo = ctx.framebuffer([self.target])
 
     def ao(self) -> None:

@@ -248,8 +248,8 @@ class Renderer:
             frame.depth, frame.normal = img(t["fbo_scene"], 1, 1), img(t["fbo_scene"], 2, 3)
         if use_ao:
             raw = self.ao_stage.ao_raw
-            a = np.frombuffer(raw.read(), dtype=np.float16)
-            frame.ao_raw = np.ascontiguousarray(a.reshape(raw.height, raw.width)[::-1]).astype(np.float32)
+            a = np.frombuffer(raw.read(), dtype=np.float32).reshape(raw.height, raw.width, 2)
+            frame.ao_raw = np.ascontiguousarray(a[::-1, :, 0])
         if edges is not None:
             e = np.frombuffer(edges.read(), dtype=np.uint8).reshape(edges.height, edges.width)[::-1]
             frame.edges = (e > 127).astype(np.float32)

@@ -163,7 +163,7 @@ def test_texture_api_in_user_context(room, renderer):
     try:
         tex = ssao.ambient_occlusion_texture(ctx, depth, normal, projection=P, radius=f.radius)
         assert isinstance(tex, moderngl.Texture) and tex.size == (W, H)
-        a = np.frombuffer(tex.read(), np.float16).reshape(H, W)[::-1].astype(np.float32)
+        a = np.frombuffer(tex.read(), np.float32).reshape(H, W, 2)[::-1, :, 0]
         ref = _ao(f, P, renderer)
         fg = f.depth > 0
         assert np.array_equal(a[fg], ref[fg])

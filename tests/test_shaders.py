@@ -172,8 +172,9 @@ def test_broken_hbao_names_file_and_line_and_the_previous_program_still_renders(
     still = live.render(scene, cam, s)
     np.testing.assert_array_equal(still.color, good.color)  # the last good program, not a blank
     # The fix is picked up by the next reload + render.
-    hbao.write_text(original.replace("o_ao = clamp(1.0 - ao * u_ao_scale_factor",
-                                     "o_ao = clamp(1.0 - 0.5 * ao * u_ao_scale_factor"))
+    assert "o_ao = vec2(clamp(1.0 - ao * u_ao_scale_factor" in original
+    hbao.write_text(original.replace("o_ao = vec2(clamp(1.0 - ao * u_ao_scale_factor",
+                                     "o_ao = vec2(clamp(1.0 - 0.5 * ao * u_ao_scale_factor"))
     assert live.lib.reload() == []
     assert [sp.fragment for sp in live.lib.reloaded] == ["hbao.frag"]  # unchanged programs are kept
     fixed = live.render(scene, cam, s)

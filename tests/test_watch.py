@@ -116,8 +116,9 @@ def test_typo_keeps_program_and_image_and_the_fix_is_picked_up(session_parts, gl
     assert output.read_bytes() == good
     # A scene-only change while the shader is still broken re-reports the error, writes nothing.
     assert not session.step([Path("unrelated")]).ok and output.read_bytes() == good
-    hbao.write_text(original.replace("o_ao = clamp(1.0 - ao * u_ao_scale_factor",
-                                     "o_ao = clamp(1.0 - 0.25 * ao * u_ao_scale_factor"))
+    assert "o_ao = vec2(clamp(1.0 - ao * u_ao_scale_factor" in original
+    hbao.write_text(original.replace("o_ao = vec2(clamp(1.0 - ao * u_ao_scale_factor",
+                                     "o_ao = vec2(clamp(1.0 - 0.25 * ao * u_ao_scale_factor"))
     fixed = session.step([hbao])
     assert fixed.ok and output.read_bytes() != good
     assert session.last_good is fixed

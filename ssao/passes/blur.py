@@ -17,4 +17,5 @@ def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges
         textures.update({"u_depth_ms": depth_ms, "u_edges": edges})
         samples = depth_ms.samples
     draw_fullscreen(lib, spec(blur, samples), fbo, textures,
-                    {**constants.blur_uniforms(blur), "u_direction": direction, "u_ao_scale": ao_scale})
+                    {**constants.blur_uniforms(blur), "u_direction": direction,
+                     "u_ao_shift": int(ao_scale).bit_length() - 1})
