@@ -426,18 +426,25 @@ def check_scene(scene) -> None:
     assert np.all(np.isfinite(scene.bounds))
 
 
+@contextlib.contextmanager
+def case_files(case: Case, prefix: str):
+    """A temp root holding a decoy `secret.bin` and the case built into `root/scene`;
+    yields (root, folder, scene path)."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        root = Path(tmp)
+        (root / "secret.bin").write_bytes(SECRET)
+        folder = root / "scene"
+        folder.mkdir()
+        yield root, folder, case.build(folder, root / "secret.bin")
+
+
 def load_case(case: Case):
     """Build the case's files and load them in-process with all guards; returns the
     outcome ('ok' or the UserError text)."""
     from ssao.scene import load_scene
 
     _Opens.install()
-    with tempfile.TemporaryDirectory(prefix="ssao-fuzz-") as tmp:
-        root = Path(tmp)
-        (root / "secret.bin").write_bytes(SECRET)
-        folder = root / "scene"
-        folder.mkdir()
-        path = case.build(folder, root / "secret.bin")
+    with case_files(case, "ssao-fuzz-") as (root, folder, path):
         allowed = _allowed_roots(folder)
         _Opens.paths = []
         outcome = "ok"
@@ -490,12 +497,7 @@ def test_fuzz_loader(case):
 @_settings(CLI_EXAMPLES)
 @given(cases)
 def test_fuzz_render_cli(case):
-    with tempfile.TemporaryDirectory(prefix="ssao-fuzz-cli-") as tmp:
-        root = Path(tmp)
-        (root / "secret.bin").write_bytes(SECRET)
-        folder = root / "scene"
-        folder.mkdir()
-        path = case.build(folder, root / "secret.bin")
+    with case_files(case, "ssao-fuzz-cli-") as (root, folder, path):
         before = {p: p.read_bytes() for p in root.rglob("*") if p.is_file()}
         out = root / "out.png"
         env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")

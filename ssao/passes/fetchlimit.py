@@ -3,16 +3,11 @@ arithmetic, the floor that `ssao bench` measures the AO pass against."""
 from __future__ import annotations
 
 from .. import constants
-from .common import draw_fullscreen, fullscreen_spec
-
-
-def spec(ao, hbao, use_normals=True, ortho=False):
-    return fullscreen_spec("fetchlimit.frag", **constants.hbao_defines(ao, hbao, use_normals, ortho))
+from .hbao import draw_pattern_pass
 
 
 def run(lib, fbo, depth, normal, jitter, ao, hbao, radius, camera, full_size, use_normals=True) -> None:
     """Draw the kernel into `fbo` (AO resolution) with the HBAO pass's inputs."""
     w, h = full_size
-    draw_fullscreen(lib, spec(ao, hbao, use_normals, camera.is_ortho), fbo,
-                    {"u_depth": depth, "u_normal": normal, "u_jitter": jitter},
-                    constants.pattern_uniforms(ao, radius, camera, w, h))
+    draw_pattern_pass("fetchlimit.frag", constants.pattern_uniforms(ao, radius, camera, w, h),
+                      lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals)

@@ -5,12 +5,17 @@ from .. import constants
 from .common import draw_fullscreen, fullscreen_spec
 
 
-def spec(ao, hbao, use_normals=True, ortho=False):
-    return fullscreen_spec("hbao.frag", **constants.hbao_defines(ao, hbao, use_normals, ortho))
+def spec(ao, hbao, use_normals=True, ortho=False, fragment="hbao.frag"):
+    return fullscreen_spec(fragment, **constants.hbao_defines(ao, hbao, use_normals, ortho))
+
+
+def draw_pattern_pass(fragment, uniforms, lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals) -> None:
+    """A pass over the HBAO sampling pattern (hbao.frag, or the bench's fetchlimit.frag)."""
+    draw_fullscreen(lib, spec(ao, hbao, use_normals, camera.is_ortho, fragment), fbo,
+                    {"u_depth": depth, "u_normal": normal, "u_jitter": jitter}, uniforms)
 
 
 def run(lib, fbo, depth, normal, jitter, ao, hbao, radius, camera, full_size, use_normals=True) -> None:
     w, h = full_size
-    draw_fullscreen(lib, spec(ao, hbao, use_normals, camera.is_ortho), fbo,
-                    {"u_depth": depth, "u_normal": normal, "u_jitter": jitter},
-                    constants.hbao_uniforms(ao, hbao, radius, camera, w, h))
+    draw_pattern_pass("hbao.frag", constants.hbao_uniforms(ao, hbao, radius, camera, w, h),
+                      lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals)
