@@ -78,9 +78,18 @@ HALO_MARGIN = 0.95
 def test_edge_path_reduces_halos(renderer, name, half_res):
     err_on, err_off, on, off = _halo(renderer, name, half_res)
     assert err_on < HALO_MARGIN * err_off, (err_on, err_off)
-    # Silhouette pixels lie between the foreground and background AO.
+    # Silhouette pixels lie between the foreground and background AO: those of their nearest
+    # and farthest 3x3 neighbours (within 0.02). Measured: 88% (room), 90% (spheres).
     e = on.edges > 0.5
-    assert on.ao[e].min() >= 0.0 and on.ao[e].max() <= 1.0
+    a, d = on.ao, on.depth
+    h, w = a.shape
+    pa, pd = np.pad(a, 1, mode="edge"), np.pad(d, 1, mode="edge")
+    na = np.stack([pa[1 + dy:h + 1 + dy, 1 + dx:w + 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    nd = np.stack([pd[1 + dy:h + 1 + dy, 1 + dx:w + 1 + dx] for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+    fg = np.take_along_axis(na, np.argmin(np.where(nd > 0, nd, np.inf), 0)[None], 0)[0]
+    bg = np.take_along_axis(na, np.argmax(nd, 0)[None], 0)[0]
+    between = (a >= np.minimum(fg, bg) - 0.02) & (a <= np.maximum(fg, bg) + 0.02)
+    assert between[e].mean() > 0.85, between[e].mean()
     # Away from edges the paths agree (they differ only through blur taps that read edge pixels).
     assert float(np.abs(on.ao - off.ao)[~e].mean()) < 0.01
 
