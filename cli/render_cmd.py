@@ -20,9 +20,11 @@ def register(sub) -> None:
         what = {"ao": "final AO buffer, 1 = unoccluded (float in EXR, 8-bit in PNG)",
                 "depth": "linear eye depth (raw in EXR, 0 = background; scaled to [0,1] in PNG)",
                 "normal": "eye-space normals (raw in EXR; n*0.5+0.5 in PNG)",
-                "color": "Scene3D colour before AO"}[k]
+                "color": "Scene3D colour before AO (8-bit, the RGBA8 target)"}[k]
         p.add_argument(f"--{k}-out", default=None, metavar="PATH", help=f"also write the {what}")
-    p.add_argument("--timings", action="store_true", help="print per-pass GPU times")
+    p.add_argument("--timings", action="store_true",
+                   help="print per-pass GPU times (one cold frame: on llvmpipe the first draw of each pass "
+                        "includes its shader compilation; `ssao bench` times warm frames)")
     p.add_argument("--json", action="store_true", help="print a JSON summary (outputs, timings, camera) on stdout")
     add_render_options(p)
     p.set_defaults(func=run)

@@ -140,7 +140,7 @@ class Renderer:
         else:
             t["zbuf"] = ctx.depth_renderbuffer(size)
             t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"]], t["zbuf"])
-        t["out_color"] = ctx.texture(size, 4, dtype="f1")
+        t["out_color"] = ctx.texture(size, 4, dtype="f4")  # float: EXR/TIFF keep colour x AO unquantized
         t["out_ao"] = ctx.texture(size, 1, dtype="f4")
         t["fbo_out"] = ctx.framebuffer([t["out_color"], t["out_ao"]])
         self._targets, self._target_key = t, key
@@ -237,7 +237,7 @@ class Renderer:
             a = a.reshape(fbo.height, fbo.width, comps)[::-1]
             return np.ascontiguousarray(a if comps > 1 else a[..., 0])
 
-        frame.color = img(t["fbo_out"], 0, 3, "f1").astype(np.float32) / 255.0
+        frame.color = img(t["fbo_out"], 0, 3)
         frame.ao = img(t["fbo_out"], 1, 1)
         scene_fbo = t.get("fbo_color") or t["fbo_scene"]
         frame.scene_color = img(scene_fbo, 0, 3, "f1").astype(np.float32) / 255.0

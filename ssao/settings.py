@@ -111,12 +111,12 @@ class MSAASettings:
     """Sample count name (the whitepaper's list) and the Sobel edge threshold."""
 
     mode: str = "1"
-    edge_threshold: float = 0.02    # relative depth gradient; <= 0 disables the edge path
+    edge_threshold: float = 0.02    # relative depth gradient; 0 disables the edge path
 
     def __post_init__(self):
         if str(self.mode) not in MSAA_MODES:
             raise UserError(f"msaa must be one of {', '.join(MSAA_MODES)}, got {self.mode!r}")
-        _range("edge_threshold", self.edge_threshold, -1, 1e9)
+        _range("edge_threshold", self.edge_threshold, 0, 1e9)
 
     @property
     def samples(self) -> int:

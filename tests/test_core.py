@@ -239,3 +239,20 @@ def test_orbit_pitch_raises_camera():
     assert abs(d0 - d1) < 1e-6 * d0  # orbit keeps the distance
     _, cz = scene_camera(scene, zoom=2.0)
     assert abs(np.linalg.norm(cz.pose[:3, 3] - scene.centre) - d0 / 2) < 1e-6 * d0
+
+
+def test_exr_composite_is_float_not_8bit(tmp_path):
+    out = tmp_path / "c.exr"
+    r = run_cli("render", "room", "--size", "64x48", "-o", out)
+    assert r.returncode == 0, r.stderr
+    from ssao.images import read_image
+
+    img = read_image(out)
+    assert img.dtype == np.float32
+    steps = img * 255.0
+    assert np.abs(steps - np.round(steps)).max() > 1e-3  # not quantized to 1/255
+
+
+def test_edge_threshold_range_checked_before_gl(tmp_path):
+    r = run_cli("render", "room", "--size", "32x24", "--edge-threshold", "-1", "-o", tmp_path / "o.png")
+    assert r.returncode == 2 and "edge_threshold" in r.stderr and not (tmp_path / "o.png").exists()
