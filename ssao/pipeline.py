@@ -205,27 +205,26 @@ class Renderer:
         radius = constants.ao_radius(ao_s, scene.diagonal)
         timings: dict = {}
         lib = self.lib
-        if True:  # (no `with ctx`: its exit un-currents a standalone EGL context)
-            proj = camera.projection(w / h)
-            self._timed("scene3d", timings, lambda: scene3d_pass.run(
-                lib, t["fbo_scene"], vao, camera.view, proj, diffuse=settings.diffuse, ortho=camera.is_ortho))
-            if samples > 1:
-                self._timed("resolve", timings, lambda: resolve_pass.run(
-                    lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"]))
-            use_ao = ao_s.enabled and ao_s.technique != "none"
-            ao_tex, ao_scale, edges = None, 1, None
-            if use_ao:
-                ao_tex, ao_scale, edges = self.ao_stage.run(
-                    t["depth"], t["normal"], camera, settings, radius,
-                    lambda name, fn: self._timed(name, timings, fn),
-                    depth_ms=t.get("depth_ms"))
-            else:
-                ao_tex = t["depth"]  # unused by the composite when use_ao is off
-            self._timed("composite", timings, lambda: composite_pass.run(
-                lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao))
-            frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
-            if read_back:
-                self._read_back(frame, t, (w, h), use_ao, edges)
+        proj = camera.projection(w / h)
+        self._timed("scene3d", timings, lambda: scene3d_pass.run(
+            lib, t["fbo_scene"], vao, camera.view, proj, diffuse=settings.diffuse, ortho=camera.is_ortho))
+        if samples > 1:
+            self._timed("resolve", timings, lambda: resolve_pass.run(
+                lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"]))
+        use_ao = ao_s.enabled and ao_s.technique != "none"
+        ao_tex, ao_scale, edges = None, 1, None
+        if use_ao:
+            ao_tex, ao_scale, edges = self.ao_stage.run(
+                t["depth"], t["normal"], camera, settings, radius,
+                lambda name, fn: self._timed(name, timings, fn),
+                depth_ms=t.get("depth_ms"))
+        else:
+            ao_tex = t["depth"]  # unused by the composite when use_ao is off
+        self._timed("composite", timings, lambda: composite_pass.run(
+            lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao))
+        frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
+        if read_back:
+            self._read_back(frame, t, (w, h), use_ao, edges)
         return frame
 
     def _read_back(self, frame, t, size, use_ao, edges):
