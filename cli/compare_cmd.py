@@ -54,8 +54,7 @@ def run(args) -> int:
     settings = settings_from_args(args, size_default=SIZE_DEFAULT)
     scene_path = resolve_scene_path(args.scene)
     outdir = args.output_dir or str(Path("out") / f"compare-{scene_path.stem}")
-    if Path(outdir).exists() and not Path(outdir).is_dir():
-        raise UserError(f"output path exists and is not a folder: {outdir}")
+    compare.check_output_dir(outdir)
     compare.check_dependencies()
     scene = load_scene(scene_path)
     scene, camera = scene_camera(scene, **camera_controls(args))

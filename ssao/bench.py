@@ -459,11 +459,9 @@ def write_json(path, result: dict) -> None:
     """Write atomically: a temporary file in the same folder, then a rename."""
     import json
 
-    def write(tmp):
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(json.dumps(result, indent=2) + "\n")
+    from .images import write_text
 
-    _atomic_write(path, write)
+    write_text(path, json.dumps(result, indent=2) + "\n")
 
 
 def plot(path, result: dict) -> None:
@@ -504,7 +502,9 @@ def plot(path, result: dict) -> None:
     fig.tight_layout()
     ext = os.path.splitext(str(path))[1].lower().lstrip(".") or "png"
     try:
-        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format=ext))
+        from .images import atomic_write
+
+        atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format=ext))
     finally:
         plt.close(fig)
 
@@ -526,19 +526,3 @@ def check_output(path, kind: str) -> None:
             import matplotlib  # noqa: F401
         except ImportError:
             raise UserError("--plot needs matplotlib: pip install 'ssao[plot]'") from None
-
-
-def _atomic_write(path, write) -> None:
-    import tempfile
-
-    p = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(p))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(p)[1], dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

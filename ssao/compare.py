@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import secrets
 import time
 from dataclasses import dataclass, field
 
@@ -262,28 +261,18 @@ def _depth_check_image(depth: np.ndarray, bad: np.ndarray) -> np.ndarray:
     return img
 
 
-def _write_text_atomic(path: str, text: str) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    tmp = os.path.join(folder, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+def check_output_dir(outdir: str) -> None:
+    """The output folder may exist (as a folder) or not yet: it is created when writing."""
+    if os.path.exists(outdir) and not os.path.isdir(outdir):
+        raise UserError(f"output path exists and is not a folder: {outdir}")
 
 
 def write_outputs(res: CompareResult, outdir: str) -> dict:
     """Write sheet.png, metrics.md and metrics.json into outdir (created if needed);
     returns {name: path}."""
-    from .images import write_image
+    from .images import write_image, write_text
 
-    if os.path.exists(outdir) and not os.path.isdir(outdir):
-        raise UserError(f"output path exists and is not a folder: {outdir}")
+    check_output_dir(outdir)
     sheet = contact_sheet(res)
     try:
         os.makedirs(outdir, exist_ok=True)
@@ -292,8 +281,8 @@ def write_outputs(res: CompareResult, outdir: str) -> dict:
     paths = {k: os.path.join(outdir, n) for k, n in
              (("sheet", "sheet.png"), ("markdown", "metrics.md"), ("json", "metrics.json"))}
     write_image(paths["sheet"], sheet)
-    _write_text_atomic(paths["markdown"], metrics_markdown(res))
-    _write_text_atomic(paths["json"], json.dumps(metrics_json(res), indent=2, allow_nan=False,
+    write_text(paths["markdown"], metrics_markdown(res))
+    write_text(paths["json"], json.dumps(metrics_json(res), indent=2, allow_nan=False,
                                                  default=_json_default) + "\n")
     return paths
 

@@ -46,6 +46,8 @@ __all__ = [
     "read_image_with_channels",
     "write_image",
     "check_output_path",
+    "atomic_write",
+    "write_text",
 ]
 
 #: Extensions ``write_image`` can produce (lower case; matching is
@@ -335,6 +337,30 @@ def _unlink_quietly(path: str) -> None:
         os.unlink(path)
     except OSError:
         pass
+
+
+def atomic_write(path, write) -> None:
+    """Write any file atomically: ``write(tmp)`` fills a reserved temp file beside ``path``,
+    which is then renamed onto it; on any failure the temp file is removed and an existing
+    ``path`` is left untouched."""
+    path = os.fspath(path)
+    folder = _check_folder(path)
+    tmp = _temp_path(folder, os.path.basename(path), os.path.splitext(path)[1])
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        _unlink_quietly(tmp)
+        raise
+
+
+def write_text(path, text: str) -> None:
+    """A text file (markdown, JSON), written atomically."""
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+
+    atomic_write(path, write)
 
 
 def write_images(items, *, channel_names: Sequence[str] | None = None) -> None:
