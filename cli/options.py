@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from ssao.settings import (AOSettings, BlurSettings, DEBUG_VIEWS, HBAOSettings, MSAA_MODES, MSAASettings,
+from ssao.settings import (AOSettings, BLUR_RESOLUTIONS, BlurSettings, DEBUG_VIEWS, HBAOSettings, MSAA_MODES, MSAASettings,
                            QUALITIES, RayMarchSettings, RenderSettings, TECHNIQUES)
 
 _AO, _HB, _RM, _BL, _MS, _R = AOSettings(), HBAOSettings(), RayMarchSettings(), BlurSettings(), MSAASettings(), RenderSettings()
@@ -90,20 +90,23 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
     a.add_argument("--contrast", type=float, default=None, metavar="C", help=f"AO contrast (default: {_AO.contrast})")
     a.add_argument("--seed", type=int, default=None, metavar="N", help=f"seed of the per-pixel jitter (default: {_AO.seed})")
     a.add_argument("--half-res", dest="half_res", action="store_true", default=None,
-                   help="compute AO at half resolution, blur at full resolution (default: off)")
+                   help="compute AO at half resolution; see --blur-res (default: off)")
     a.add_argument("--full-res", dest="half_res", action="store_false", help="compute AO at full resolution")
     b = p.add_argument_group("blur")
     b.add_argument("--blur-radius", type=int, default=None, metavar="PX",
                    help=f"cross bilateral kernel half-width; 7 is the whitepaper's 15x15, 0..32 (default: {_BL.radius})")
     b.add_argument("--blur-sharpness", type=float, default=None, metavar="S",
                    help=f"depth sharpness; 0 is a pure Gaussian (default: {_BL.sharpness})")
+    b.add_argument("--blur-res", default=None, choices=BLUR_RESOLUTIONS,
+                   help="with --half-res: blur at the AO's resolution and upsample depth-aware (ao), or at "
+                        f"full resolution as the whitepaper does (full) (default: {_BL.resolution})")
     b.add_argument("--no-blur", dest="blur", action="store_false", default=None, help="skip the blur")
     b.add_argument("--blur", dest="blur", action="store_true", help="blur the AO (default)")
 
 
 _FLAT_FROM_ARGS = ("msaa", "edge_threshold", "diffuse", "debug_view", "technique", "ao", "quality", "radius",
                    "radius_scale", "angle_bias", "directions", "steps", "rays_per_dir", "attenuation", "contrast",
-                   "seed", "half_res", "blur_radius", "blur_sharpness", "blur")
+                   "seed", "half_res", "blur_radius", "blur_sharpness", "blur_res", "blur")
 
 
 def settings_from_args(args, *, size_default: str = "1600x1200") -> RenderSettings:

@@ -6,11 +6,13 @@
 // tap is one fetch, and a half-res AO is weighted by the depth it was computed for.
 // Under MSAA (MSAA_SAMPLES > 1), edge pixels are blurred once per sample against that
 // sample's own depth and the results averaged: fewer halos along silhouettes.
-// Compile-time: KERNEL_RADIUS, MSAA_SAMPLES.
+// With AO_RES, a half-res AO is blurred on its own grid (centre depth from the AO texel, no
+// full-res depth read); the composite then upsamples it depth-aware.
+// Compile-time: KERNEL_RADIUS (taps on the grid blurred), MSAA_SAMPLES, AO_SHIFT (log2 of
+// output pixels per AO texel: 1 for the X pass of a half-res AO blurred at full res), AO_RES.
 uniform sampler2D u_ao;        // RG: AO, its depth (0 = background)
-uniform sampler2D u_depth;     // full-res linear depth (resolved)
+uniform sampler2D u_depth;     // full-res linear depth (resolved); unused with AO_RES
 uniform ivec2 u_direction;     // (1, 0) or (0, 1)
-uniform int u_ao_shift;        // log2(full-res pixels per AO texel): 0 or 1
 uniform float u_sharpness;
 uniform float u_falloff;       // 1 / (2 sigma^2)
 #if MSAA_SAMPLES > 1
@@ -31,7 +33,7 @@ float blur_at(ivec2 p, float zc, ivec2 size, ivec2 ao_size) {
     for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
         ivec2 q = p + u_direction * r;
         if (!inside && (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, size)))) continue;
-        vec2 t = texelFetch(u_ao, min(q >> u_ao_shift, ao_size - 1), 0).rg;
+        vec2 t = texelFetch(u_ao, min(q >> AO_SHIFT, ao_size - 1), 0).rg;
         if (t.y <= 0.0) continue;
         float dz = (t.y - zc) * k;
         float w = exp2(-float(r * r) * u_falloff - dz * dz);
@@ -42,9 +44,13 @@ float blur_at(ivec2 p, float zc, ivec2 size, ivec2 ao_size) {
 }
 
 void main() {
-    ivec2 size = textureSize(u_depth, 0);
     ivec2 ao_size = textureSize(u_ao, 0);
     ivec2 p = ivec2(gl_FragCoord.xy);
+#if AO_RES
+    float zc = texelFetch(u_ao, p, 0).g;
+    o_ao = vec2(blur_at(p, zc, ao_size, ao_size), zc);
+#else
+    ivec2 size = textureSize(u_depth, 0);
     float zc = texelFetch(u_depth, p, 0).r;
 #if MSAA_SAMPLES > 1
     if (texelFetch(u_edges, p, 0).r > 0.5) {
@@ -56,4 +62,5 @@ void main() {
     }
 #endif
     o_ao = vec2(blur_at(p, zc, size, ao_size), zc);
+#endif
 }

@@ -1,33 +1,37 @@
 #version 450 core
-// Composite: colour x AO. A half-res AO without blur is upsampled depth-aware: of the 3x3
-// half-res texels around this pixel, the one whose own depth (the AO texture's G) is closest
-// to ours is used.
+// Composite: colour x AO. With UPSAMPLE the AO is half-res and upsampled depth-aware
+// (common/upsample.glsl); under MSAA (MSAA_SAMPLES > 1) edge pixels upsample once per sample,
+// against that sample's depth, and average: the full-res blur's edge treatment (whitepaper,
+// MSAA), moved to where a half-res AO meets the full-res image.
+// Compile-time: UPSAMPLE, MSAA_SAMPLES.
+#include "common/upsample.glsl"
 uniform sampler2D u_color;
 uniform sampler2D u_ao;
 uniform sampler2D u_depth;
-uniform int u_ao_scale;
 uniform float u_use_ao;
+#if MSAA_SAMPLES > 1
+uniform sampler2DMS u_depth_ms;
+uniform sampler2D u_edges;
+#endif
 
-layout(location = 0) out vec4 o_color;
-layout(location = 1) out float o_ao;
+layout(location = 0) out vec4 o_color;  // RGB colour x AO, A the AO
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    ivec2 ao_size = textureSize(u_ao, 0);
-    ivec2 c = min(p / u_ao_scale, ao_size - 1);
-    float ao = texelFetch(u_ao, c, 0).r;
-    if (u_ao_scale > 1) {
-        float zc = texelFetch(u_depth, p, 0).r;
-        float best = 1e30;
-        for (int j = -1; j <= 1; ++j)
-            for (int i = -1; i <= 1; ++i) {
-                ivec2 a = clamp(c + ivec2(i, j), ivec2(0), ao_size - 1);
-                vec2 t = texelFetch(u_ao, a, 0).rg;
-                float err = abs(t.y - zc) + 1e-6 * float(abs(i) + abs(j));
-                if (err < best) { best = err; ao = t.x; }
-            }
-    }
+#if UPSAMPLE
+    float ao;
+#if MSAA_SAMPLES > 1
+    if (texelFetch(u_edges, p, 0).r > 0.5) {
+        ao = 0.0;
+        for (int i = 0; i < MSAA_SAMPLES; ++i)
+            ao += upsample_ao(u_ao, p, texelFetch(u_depth_ms, p, i).r);
+        ao /= float(MSAA_SAMPLES);
+    } else
+#endif
+    ao = upsample_ao(u_ao, p, texelFetch(u_depth, p, 0).r);
+#else
+    float ao = texelFetch(u_ao, p, 0).r;
+#endif
     ao = mix(1.0, ao, u_use_ao);
-    o_color = vec4(texelFetch(u_color, p, 0).rgb * ao, 1.0);
-    o_ao = ao;
+    o_color = vec4(texelFetch(u_color, p, 0).rgb * ao, ao);
 }

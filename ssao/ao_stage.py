@@ -8,6 +8,7 @@ from .passes import blur as blur_pass
 from .passes import edges as edges_pass
 from .passes import hbao as hbao_pass
 from .passes import raymarch as raymarch_pass
+from .passes import upsample as upsample_pass
 
 
 class AOStage:
@@ -20,16 +21,21 @@ class AOStage:
         self._jitter = None
         self._jitter_key = None
 
-    def _targets(self, size, aosize, edges: bool):
-        key = (size, aosize, edges)
+    def _targets(self, size, aosize, blursize, edges: bool):
+        key = (size, aosize, blursize, edges)
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
             # RG32F: (AO, the depth it belongs to), read by the blur in one fetch.
             t["ao_raw"] = c.texture(aosize, 2, dtype="f4")
-            t["ao_tmp"] = c.texture(size, 2, dtype="f4")
-            t["ao_blur"] = c.texture(size, 2, dtype="f4")
-            for k in ("ao_raw", "ao_tmp", "ao_blur"):
+            t["ao_tmp"] = c.texture(blursize, 2, dtype="f4")
+            t["ao_blur"] = c.texture(blursize, 2, dtype="f4")
+            names = ["ao_raw", "ao_tmp", "ao_blur"]
+            if blursize != size:  # blurred at the AO's resolution: a full-size copy on request
+                t["ao_full"] = c.texture(size, 2, dtype="f4")
+                names.append("ao_full")
+            for k in names:
+                t[k].repeat_x = t[k].repeat_y = False  # clamp to edge: the upsample gathers 2x2
                 t["fbo_" + k] = c.framebuffer([t[k]])
             if edges:
                 t["edges"] = c.texture(size, 1, dtype="f1")
@@ -47,16 +53,21 @@ class AOStage:
             self._jitter_key = key
         return self._jitter
 
-    def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True):
+    def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True,
+            full_size_blur=False):
         """AO for `depth` (R32F linear eye depth, 0 = background) and `normal` (GL eye space).
         Returns (ao texture, full-res pixels per AO texel, edge texture or None).
-        `timed(name, fn)` runs a pass under a timer."""
+        `timed(name, fn)` runs a pass under a timer. A half-res AO blurred at its own
+        resolution comes back half size (scale 2), unless `full_size_blur`: then it is
+        upsampled depth-aware to full size."""
         lib = self.lib
         size = depth.size
         ao = settings.ao
+        scale = 2 if ao.half_res else 1
         aosize = constants.ao_size(size[0], size[1], ao.half_res)
+        ao_res_blur = ao.half_res and settings.blur.resolution == "ao"
         use_edges = depth_ms is not None and settings.msaa.edge_threshold > 0
-        t = self._targets(size, aosize, use_edges)
+        t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges)
         jitter = self.jitter(ao.seed, ao.directions)
         if ao.technique == "hbao":
             timed("hbao", lambda: hbao_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao, settings.hbao,
@@ -69,12 +80,22 @@ class AOStage:
             timed("edges", lambda: edges_pass.run(lib, t["fbo_edges"], depth, settings.msaa.edge_threshold))
             edges = t["edges"]
         if not settings.blur.enabled:
-            return t["ao_raw"], (2 if ao.half_res else 1), edges
+            return t["ao_raw"], scale, edges
+        bl = settings.blur
+        if ao_res_blur:
+            timed("blur_x", lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, bl, (1, 0), scale,
+                                                  ao_res=True))
+            timed("blur_y", lambda: blur_pass.run(lib, t["fbo_ao_blur"], t["ao_tmp"], depth, bl, (0, 1), scale,
+                                                  ao_res=True))
+            if not full_size_blur:
+                return t["ao_blur"], scale, edges
+            timed("upsample", lambda: upsample_pass.run(lib, t["fbo_ao_full"], t["ao_blur"], depth, bl.sharpness))
+            return t["ao_full"], 1, edges
         ms = depth_ms if use_edges else None
         suffix = "_ss" if use_edges else ""  # supersampled at edge pixels
-        timed("blur_x" + suffix, lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, settings.blur,
-                                                       (1, 0), 2 if ao.half_res else 1, ms, edges))
-        timed("blur_y" + suffix, lambda: blur_pass.run(lib, t["fbo_ao_blur"], t["ao_tmp"], depth, settings.blur,
+        timed("blur_x" + suffix, lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, bl,
+                                                       (1, 0), scale, ms, edges))
+        timed("blur_y" + suffix, lambda: blur_pass.run(lib, t["fbo_ao_blur"], t["ao_tmp"], depth, bl,
                                                        (0, 1), 1, ms, edges))
         return t["ao_blur"], 1, edges
 

@@ -267,7 +267,8 @@ def _run_stage(st: _State, depth_tex, normal_tex, cam, settings, radius):
     prev = st.ctx.fbo
     try:
         tex, scale, _ = st.stage.run(depth_tex, normal_tex if use_normals else depth_tex, cam, settings,
-                                     radius, lambda name, fn: fn(), use_normals=use_normals)
+                                     radius, lambda name, fn: fn(), use_normals=use_normals,
+                                     full_size_blur=True)
     finally:
         if prev is not None:
             prev.use()  # leave the caller's framebuffer bound

@@ -90,10 +90,18 @@ def raymarch_uniforms(ao: AOSettings, radius: float, camera: Camera, width: int,
     }
 
 
-def blur_uniforms(blur: BlurSettings) -> dict:
-    """Uniforms of glsl/blur.frag: sigma = (K + 1) / 2, falloff = 1 / (2 sigma^2)."""
-    sigma = (blur.radius + 1) / 2.0
-    return {"u_sharpness": float(blur.sharpness), "u_falloff": 1.0 / (2.0 * sigma * sigma)}
+def blur_kernel(blur: BlurSettings, grid_scale: int = 1) -> tuple[int, float]:
+    """(taps each side, Gaussian falloff 1 / (2 sigma^2)) of glsl/blur.frag on a grid of
+    `grid_scale` full-res pixels a texel: sigma = (K + 1) / 2 full-res pixels, the same
+    footprint on any grid (a half-res grid: K = 7 gives 4 taps each side, sigma 2)."""
+    sigma = (blur.radius + 1) / 2.0 / grid_scale
+    taps = -(-blur.radius // grid_scale)
+    return taps, 1.0 / (2.0 * sigma * sigma)
+
+
+def blur_uniforms(blur: BlurSettings, grid_scale: int = 1) -> dict:
+    """Uniforms of glsl/blur.frag."""
+    return {"u_sharpness": float(blur.sharpness), "u_falloff": blur_kernel(blur, grid_scale)[1]}
 
 
 def jitter_data(seed: int, directions: int, tile: int = JITTER_TILE) -> np.ndarray:

@@ -59,7 +59,7 @@ def scene_camera(scene: Scene, camera: Camera | None = None, *, orbit=(0.0, 0.0)
 def estimate_bytes(width: int, height: int, samples: int) -> int:
     """GPU memory of one frame's targets, estimated before allocation."""
     per_sample = 4 + 4 + 4 + 4          # colour, depth, normal, z-buffer
-    per_pixel = 4 + 4 + 4 + 4 + 2 * 3 + 4 + 2 + 16  # resolved + AO + composite + readback slack
+    per_pixel = 12 + 3 * 8 + 8 + 16 + 16  # resolved, AO (RG32F x 3), upsample or edges, composite, slack
     return width * height * (per_sample * samples + per_pixel)
 
 
@@ -140,9 +140,9 @@ class Renderer:
         else:
             t["zbuf"] = ctx.depth_renderbuffer(size)
             t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"]], t["zbuf"])
-        t["out_color"] = ctx.texture(size, 4, dtype="f4")  # float: EXR/TIFF keep colour x AO unquantized
-        t["out_ao"] = ctx.texture(size, 1, dtype="f4")
-        t["fbo_out"] = ctx.framebuffer([t["out_color"], t["out_ao"]])
+        # RGB colour x AO, A the AO: one float target (EXR/TIFF keep it unquantized)
+        t["out_color"] = ctx.texture(size, 4, dtype="f4")
+        t["fbo_out"] = ctx.framebuffer([t["out_color"]])
         self._targets, self._target_key = t, key
         return t
 
@@ -221,7 +221,8 @@ class Renderer:
         else:
             ao_tex = t["depth"]  # unused by the composite when use_ao is off
         self._timed("composite", timings, lambda: composite_pass.run(
-            lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao))
+            lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur.sharpness,
+            t.get("depth_ms"), edges))
         frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
         if read_back:
             self._read_back(frame, t, (w, h), use_ao, edges)
@@ -236,8 +237,9 @@ class Renderer:
             a = a.reshape(fbo.height, fbo.width, comps)[::-1]
             return np.ascontiguousarray(a if comps > 1 else a[..., 0])
 
-        frame.color = img(t["fbo_out"], 0, 3)
-        frame.ao = img(t["fbo_out"], 1, 1)
+        out = img(t["fbo_out"], 0, 4)
+        frame.color = np.ascontiguousarray(out[..., :3])
+        frame.ao = np.ascontiguousarray(out[..., 3])
         scene_fbo = t.get("fbo_color") or t["fbo_scene"]
         frame.scene_color = img(scene_fbo, 0, 3, "f1").astype(np.float32) / 255.0
         res_fbo = t.get("fbo_resolve")

@@ -20,6 +20,7 @@ QUALITIES = ("low", "normal", "high")
 # are coverage (CSAA) modes with 4 colour samples.
 MSAA_MODES = {"1": 1, "2": 2, "4": 4, "8": 4, "8q": 8, "16": 4, "16q": 16}
 COVERAGE_MODES = ("8", "16")
+BLUR_RESOLUTIONS = ("ao", "full")
 DEBUG_VIEWS = ("edges", "depth", "normals", "ao-raw", "ao", "color")
 
 
@@ -94,14 +95,20 @@ class RayMarchSettings:
 
 @dataclass(frozen=True)
 class BlurSettings:
-    """Cross bilateral blur: kernel half-width K (15x15 is K = 7) and depth sharpness."""
+    """Cross bilateral blur: kernel half-width K in full-res pixels (15x15 is K = 7) and depth
+    sharpness. `resolution` matters with half-res AO only: "ao" blurs at the AO's resolution
+    (the same footprint in full-res pixels, a quarter of the pixels) and upsamples depth-aware
+    in the composite; "full" is the whitepaper's full-resolution blur."""
 
     enabled: bool = True
     radius: int = 7
     sharpness: float = 40.0
+    resolution: str = "ao"
 
     def __post_init__(self):
         _flag("blur", self.enabled)
+        if self.resolution not in BLUR_RESOLUTIONS:
+            raise UserError(f"blur_res must be one of {', '.join(BLUR_RESOLUTIONS)}, got {self.resolution!r}")
         _range("blur_radius", self.radius, 0, 32, integer=True)
         _range("blur_sharpness", self.sharpness, 0, 1e4)
 
@@ -164,6 +171,7 @@ FLAT_NAMES: dict[str, tuple[str | None, str]] = {
     "angle_bias": ("hbao", "angle_bias"), "quality": ("hbao", "quality"),
     "rays_per_dir": ("raymarch", "rays_per_dir"),
     "blur": ("blur", "enabled"), "blur_radius": ("blur", "radius"), "blur_sharpness": ("blur", "sharpness"),
+    "blur_res": ("blur", "resolution"),
     "msaa": ("msaa", "mode"), "edge_threshold": ("msaa", "edge_threshold"),
 }
 

@@ -204,7 +204,7 @@ def test_missing_include_on_reload_keeps_the_program(live, glsl_copy, room):
 
 def test_first_use_compile_error_is_a_user_error_with_file_line(live, glsl_copy, room):
     scene, cam, s = room
-    line = _edit(glsl_copy / "composite.frag", "uniform int u_ao_scale;", "uniform int u_ao_scale")
+    line = _edit(glsl_copy / "composite.frag", "uniform sampler2D u_color;", "uniform sampler2D u_color")
     with pytest.raises(ShaderSourceError, match=r"glsl/composite\.frag:\d+: error: syntax error") as e:
         live.render(scene, cam, s)
     reported = int(re.search(r"composite\.frag:(\d+):", str(e.value)).group(1))
@@ -212,6 +212,6 @@ def test_first_use_compile_error_is_a_user_error_with_file_line(live, glsl_copy,
 
 
 def test_uniform_set_on_spec_checks_declared_names(live):
-    spec = ProgramSpec.make(vertex="common/fullscreen.vert", fragment="composite.frag")
+    spec = ProgramSpec.make(vertex="common/fullscreen.vert", fragment="composite.frag", UPSAMPLE=0, MSAA_SAMPLES=1)
     with pytest.raises(KeyError, match="u_nope"):
         live.lib.set_uniforms(spec, {"u_nope": 1.0})

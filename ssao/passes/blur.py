@@ -6,16 +6,20 @@ from .. import constants
 from .common import draw_fullscreen, fullscreen_spec
 
 
-def spec(blur, samples: int = 1):
-    return fullscreen_spec("blur.frag", KERNEL_RADIUS=blur.radius, MSAA_SAMPLES=samples)
+def spec(blur, samples: int = 1, ao_shift: int = 0, ao_res: bool = False, grid_scale: int = 1):
+    return fullscreen_spec("blur.frag", KERNEL_RADIUS=constants.blur_kernel(blur, grid_scale)[0],
+                           MSAA_SAMPLES=samples, AO_SHIFT=ao_shift, AO_RES=int(ao_res))
 
 
-def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges=None) -> None:
-    textures = {"u_ao": ao_tex, "u_depth": depth}
+def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges=None, ao_res=False) -> None:
+    """One blur direction into `fbo`. `ao_scale`: full-res pixels per texel of `ao_tex`. With
+    `ao_res`, the blur runs on the AO's own grid (fbo at the AO's size; depth unused)."""
+    textures = {"u_ao": ao_tex} if ao_res else {"u_ao": ao_tex, "u_depth": depth}
     samples = 1
-    if depth_ms is not None and edges is not None:
+    if depth_ms is not None and edges is not None and not ao_res:
         textures.update({"u_depth_ms": depth_ms, "u_edges": edges})
         samples = depth_ms.samples
-    draw_fullscreen(lib, spec(blur, samples), fbo, textures,
-                    {**constants.blur_uniforms(blur), "u_direction": direction,
-                     "u_ao_shift": int(ao_scale).bit_length() - 1})
+    grid = ao_scale if ao_res else 1
+    shift = 0 if ao_res else int(ao_scale).bit_length() - 1
+    draw_fullscreen(lib, spec(blur, samples, shift, ao_res, grid), fbo, textures,
+                    {**constants.blur_uniforms(blur, grid), "u_direction": direction})

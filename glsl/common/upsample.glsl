@@ -1,0 +1,23 @@
+// Depth-aware upsampling of a half-res AO (joint bilateral upsampling, Kopf et al. 2007).
+// AO texel c holds (AO, depth) computed at full-res pixel 2c, so pixel p lies at p / 2 on
+// the AO grid: the 2x2 texels from p >> 1 (two gathers; the texture clamps to its edge) get
+// bilinear weights (1 or 1/2 per axis), each times the blur's depth weight
+// exp2(-(dz * sharpness / z)^2). When no texel shares the pixel's depth (weights under 1e-3:
+// a thin feature the half-res grid missed), the texel nearest in depth is used instead.
+uniform float u_sharpness;
+
+float upsample_ao(sampler2D ao_tex, ivec2 p, float z) {
+    if (z <= 0.0) return 1.0;  // background: unoccluded
+    vec2 uv = vec2((p >> 1) + 1) / vec2(textureSize(ao_tex, 0));  // the corner between the 2x2
+    vec4 a = textureGather(ao_tex, uv, 0);  // texels (0,1) (1,1) (1,0) (0,0) from p >> 1
+    vec4 d = textureGather(ao_tex, uv, 1);
+    vec2 f = vec2(p & 1) * 0.5;
+    vec4 wb = vec4((1.0 - f.x) * f.y, f.x * f.y, f.x * (1.0 - f.y), (1.0 - f.x) * (1.0 - f.y));
+    vec4 dz = mix(vec4(1e30), abs(d - z), greaterThan(d, vec4(0.0)));  // background texels: never
+    vec4 x = dz * (u_sharpness / z);
+    vec4 w = wb * exp2(-min(x * x, vec4(126.0)));
+    float wsum = dot(w, vec4(1.0));
+    float best = min(min(dz.x, dz.y), min(dz.z, dz.w));
+    float nearest = dz.x == best ? a.x : dz.y == best ? a.y : dz.z == best ? a.z : a.w;
+    return wsum > 1e-3 ? dot(w, a) / wsum : nearest;
+}

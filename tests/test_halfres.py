@@ -1,0 +1,128 @@
+"""Half-res AO blurred at the AO's resolution (the default) and its depth-aware upsample:
+the upsample never mixes surfaces, interpolates on smooth ones, falls back to the nearest
+depth on features the half-res grid missed; the result agrees with the whitepaper's
+full-resolution blur and with the ray-traced ground truth as well as it does."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ssao import constants
+from ssao.pipeline import scene_camera
+from ssao.scene import load_scene
+from ssao.settings import BlurSettings, RenderSettings
+
+SHARPNESS = 40.0
+
+
+def _at_texels(full):
+    """What the AO texels saw: texel c is computed at pixel 2c, counted in GL's bottom-up rows."""
+    return full[::-1][::2, ::2][::-1]
+
+
+def _upsample(renderer, depth, ao_half, depth_half):
+    """Run glsl/upsample.frag on numpy inputs (rows top first); returns the (H, W) AO."""
+    from ssao.passes import upsample as upsample_pass
+
+    ctx = renderer.ctx
+    renderer.make_current()
+    h, w = depth.shape
+    d = ctx.texture((w, h), 1, np.ascontiguousarray(depth[::-1], np.float32).tobytes(), dtype="f4")
+    half = np.stack([ao_half, depth_half], -1)[::-1]
+    a = ctx.texture(half.shape[1::-1], 2, np.ascontiguousarray(half, np.float32).tobytes(), dtype="f4")
+    a.repeat_x = a.repeat_y = False
+    out = ctx.texture((w, h), 2, dtype="f4")
+    fbo = ctx.framebuffer([out])
+    try:
+        upsample_pass.run(renderer.lib, fbo, a, d, SHARPNESS)
+        res = np.frombuffer(out.read(), np.float32).reshape(h, w, 2)[::-1, :, 0]
+    finally:
+        for obj in (fbo, out, a, d):
+            obj.release()
+    return res
+
+
+def test_blur_kernel_keeps_its_footprint_on_the_half_res_grid():
+    assert constants.blur_kernel(BlurSettings(radius=7), 1) == (7, pytest.approx(1 / 32))  # sigma 4 px
+    assert constants.blur_kernel(BlurSettings(radius=7), 2) == (4, pytest.approx(1 / 8))   # sigma 2 texels
+    assert constants.blur_kernel(BlurSettings(radius=0), 2)[0] == 0
+
+
+def test_upsample_never_mixes_two_surfaces(renderer):
+    # Two planes at depths 2 and 3, split at an odd column and an odd row, each with its own AO.
+    h, w = 40, 60
+    depth = np.full((h, w), 2.0, np.float32)
+    depth[:, 31:] = 3.0
+    depth[25:, :] = 3.0
+    d_half = _at_texels(depth)
+    ao_half = np.where(d_half == 2.0, 0.2, 0.8).astype(np.float32)
+    up = _upsample(renderer, depth, ao_half, d_half)
+    want = np.where(depth == 2.0, 0.2, 0.8)
+    assert np.abs(up - want).max() < 1e-4
+
+
+def test_upsample_interpolates_on_one_surface(renderer):
+    h, w = 20, 30
+    depth = np.full((h, w), 5.0, np.float32)
+    ao_half = np.tile(np.linspace(0.1, 0.9, 15, dtype=np.float32), (10, 1))
+    up = _upsample(renderer, depth, ao_half, _at_texels(depth))
+    np.testing.assert_allclose(_at_texels(up), ao_half, atol=1e-6)  # texels land on their own pixel
+    mid = 0.5 * (ao_half[:, :-1] + ao_half[:, 1:])                    # odd columns: the mean of both
+    np.testing.assert_allclose(up[::-1][::2, 1:-1:2][::-1], mid, atol=1e-5)
+    assert np.abs(up[:, -1] - ao_half[:, -1].repeat(2)).max() < 1e-6  # the last column clamps
+
+
+def test_upsample_falls_back_to_the_nearest_depth_on_a_missed_feature(renderer):
+    # A one-pixel post at an odd column: no half-res texel was computed on it.
+    h, w = 8, 9
+    depth = np.full((h, w), 10.0, np.float32)
+    depth[:, 3] = 2.0
+    d_half = _at_texels(depth).copy()
+    d_half[:, 2] = 9.0  # the texel right of the post is a little nearer than its left one
+    ao_half = np.full(d_half.shape, 0.7, np.float32)
+    ao_half[:, 2] = 0.3
+    up = _upsample(renderer, depth, ao_half, d_half)
+    assert np.allclose(up[:, 3], 0.3)  # nearest in depth, not a blend of unrelated surfaces
+    assert np.all(_upsample(renderer, np.zeros((4, 4), np.float32), np.zeros((2, 2), np.float32),
+                            np.zeros((2, 2), np.float32)) == 1.0)  # background stays unoccluded
+
+
+@pytest.mark.parametrize("name", ["room", "nave", "spheres"])
+def test_ao_res_blur_agrees_with_the_full_res_blur(renderer, name):
+    scene, cam = scene_camera(load_scene(name))
+    s = RenderSettings(width=320, height=240)
+    ao_res = renderer.render(scene, cam, s, half_res=True)
+    full = renderer.render(scene, cam, s, half_res=True, blur_res="full")
+    assert ao_res.timings.keys() == full.timings.keys()
+    fg = ao_res.depth > 0
+    diff = np.abs(ao_res.ao - full.ao)[fg]
+    assert float(diff.mean()) < 0.01 and float(np.percentile(diff, 99)) < 0.06, (diff.mean(), np.percentile(diff, 99))
+    # blur_res only matters with half-res AO
+    a = renderer.render(scene, cam, s, blur_res="ao").ao
+    assert np.array_equal(a, renderer.render(scene, cam, s, blur_res="full").ao)
+
+
+def test_ao_res_blur_is_as_faithful_to_ground_truth(renderer):
+    pytest.importorskip("embreex")
+    from ssao.compare import run_compare
+
+    scene, cam = scene_camera(load_scene("room"))
+    r = {}
+    for res in ("ao", "full"):
+        s = RenderSettings(width=160, height=120).with_overrides(half_res=True, blur_res=res)
+        out = run_compare(scene, cam, s, spp=64, renderer=renderer, warmup=False)
+        r[res] = {c.key: c.metrics["raw"]["pearson"] for c in out.candidates}
+    for key, full_r in r["full"].items():
+        assert r["ao"][key] >= full_r - 0.01, (key, r)
+
+
+def test_texture_api_returns_full_size_half_res_ao(renderer):
+    import ssao
+
+    scene, cam = scene_camera(load_scene("room"))
+    f = renderer.render(scene, cam, RenderSettings(width=160, height=120), half_res=True)
+    a = ssao.ambient_occlusion(f.depth, f.normal, projection=cam.projection(160 / 120), radius=f.radius,
+                               ctx=renderer.ctx, half_res=True)
+    assert a.shape == (120, 160)
+    fg = f.depth > 0
+    assert float(np.abs(a - f.ao)[fg].mean()) < 0.005  # the same passes on the same buffers
