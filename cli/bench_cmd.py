@@ -8,7 +8,9 @@ def register(sub) -> None:
     p = sub.add_parser(
         "bench", help="reproduce the whitepaper's fps table, with per-pass times and the fetch limit",
         description="Render the whitepaper's 18 configurations (Full/Half-Res AO x NoAA/4xAA x 6x6, 8x8, "
-                    "8x8 NoBlur, 12x6, 16x8, 16x8 NoBlur directions x steps) and print the median ms per "
+                    "8x8 NoBlur, 12x6, 16x8, 16x8 NoBlur directions x steps), plus a row of half-res AO "
+                    "with the whitepaper's full-res blur (our half-res default blurs at the AO's "
+                    "resolution; 24 in all), and print the median ms per "
                     "frame and fps as a markdown table, a per-pass breakdown, and the HBAO pass against "
                     "its fetch-limit kernel (the same depth fetches with trivial arithmetic). On llvmpipe "
                     "at 1600x1200 the default run takes a few minutes.")
@@ -21,10 +23,10 @@ def register(sub) -> None:
                    help="unmeasured frames per configuration first (shader compilation, caches) (default: 1)")
     p.add_argument("--configs", default=None, metavar="PATTERNS",
                    help="only configurations whose id matches one of these comma-separated patterns, "
-                        "e.g. 'noaa-*-8x8' (ids: {noaa,4xaa}-{full,half}-DxS[-noblur]; default: all 18)")
+                        "e.g. 'noaa-*-8x8' (ids: {noaa,4xaa}-{full,half}-DxS[-noblur|-fullblur]; default: all 24)")
     p.add_argument("--json", default=None, metavar="PATH",
                    help="also write the results: one record per configuration (msaa, half_res, directions, "
-                        "steps, blur, frame_ms, passes, fetch_limit_ms, ...)")
+                        "steps, blur, blur_res, frame_ms, passes, fetch_limit_ms, ...)")
     p.add_argument("--plot", default=None, metavar="PNG", help="also write a bar chart (matplotlib)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     g = p.add_argument_group("GL")

@@ -24,15 +24,18 @@ from dataclasses import dataclass
 from .errors import UserError
 
 # The whitepaper's three tables: (title, msaa mode, [(directions, steps, blur)]); rows are
-# full- and half-res AO.
+# full- and half-res AO, and a third row: half-res AO with the whitepaper's full-res blur
+# (our half-res default blurs at the AO's resolution), for the blurred columns.
 TABLES = (
     ("4xAA", "4", ((6, 6, True), (8, 8, True), (8, 8, False))),
     ("NoAA", "1", ((6, 6, True), (8, 8, True), (8, 8, False))),
     ("NoAA", "1", ((12, 6, True), (16, 8, True), (16, 8, False))),
 )
-ROWS = ((False, "Full-Res AO"), (True, "Half-Res AO"))
+ROWS = ((False, "ao", "Full-Res AO"), (True, "ao", "Half-Res AO"),
+        (True, "full", "Half-Res AO, full-res blur"))
 
-# The whitepaper's fps on a GeForce GTX 280 at 1600x1200, same layout (table, row, column).
+# The whitepaper's fps on a GeForce GTX 280 at 1600x1200 (table, row, column); its Half-Res AO
+# blurs at full resolution, so it sits beside our "Half-Res AO, full-res blur" row.
 WHITEPAPER_FPS = (
     ((31, 24, 28), (69, 62, 109)),
     ((41, 29, 31), (135, 112, 158)),
@@ -60,6 +63,7 @@ class BenchConfig:
     directions: int
     steps: int
     blur: bool
+    blur_res: str = "ao"  # "full": the whitepaper's full-res blur of a half-res AO
 
     @property
     def column(self) -> str:
@@ -67,24 +71,33 @@ class BenchConfig:
 
     @property
     def row(self) -> str:
-        return ROWS[1][1] if self.half_res else ROWS[0][1]
+        return next(name for half, res, name in ROWS if half == self.half_res and res == self.blur_res)
 
     @property
     def id(self) -> str:
-        """A name for --configs patterns, e.g. noaa-half-8x8-noblur."""
+        """A name for --configs patterns, e.g. noaa-half-8x8-noblur, noaa-half-8x8-fullblur."""
         return (f"{self.table.lower()}-{'half' if self.half_res else 'full'}-{self.directions}x{self.steps}"
-                + ("" if self.blur else "-noblur"))
+                + ("" if self.blur else "-noblur") + ("-fullblur" if self.blur_res == "full" else ""))
 
     def overrides(self) -> dict:
         return {"msaa": self.msaa, "half_res": self.half_res, "directions": self.directions,
-                "steps": self.steps, "blur": self.blur}
+                "steps": self.steps, "blur": self.blur, "blur_res": self.blur_res}
+
+
+def _cell_config(title, msaa, half, res, d, s, blur) -> BenchConfig | None:
+    """The configuration of one table cell; None where the row does not apply (a full-res blur
+    row has no NoBlur cells)."""
+    if res == "full" and not blur:
+        return None
+    return BenchConfig(title, msaa, half, d, s, blur, res)
 
 
 def configurations(patterns: str | None = None) -> list[BenchConfig]:
-    """The 18 cells in table order (each table: full-res row, then half-res row), optionally
-    only those whose id matches one of the comma-separated fnmatch `patterns`."""
-    out = [BenchConfig(title, msaa, half, d, s, blur)
-           for title, msaa, cols in TABLES for half, _ in ROWS for d, s, blur in cols]
+    """The 24 cells in table order (each table: full-res row, half-res row, half-res with
+    full-res blur row), optionally only those whose id matches one of the comma-separated
+    fnmatch `patterns`."""
+    out = [c for title, msaa, cols in TABLES for half, res, _ in ROWS for d, s, blur in cols
+           if (c := _cell_config(title, msaa, half, res, d, s, blur)) is not None]
     if patterns:
         pats = [p.strip().lower() for p in patterns.split(",") if p.strip()]
         out = [c for c in out if any(fnmatch.fnmatchcase(c.id, p) for p in pats)]
@@ -271,7 +284,7 @@ class ConfigRun:
         rec = {
             "id": c.id, "table": c.table, "row": c.row, "column": c.column,
             "msaa": s.msaa.samples, "msaa_mode": c.msaa, "half_res": c.half_res,
-            "directions": c.directions, "steps": c.steps, "blur": c.blur,
+            "directions": c.directions, "steps": c.steps, "blur": c.blur, "blur_res": c.blur_res,
             "frame_ms": fm, "fps": 1000.0 / fm if fm else None,
             "passes": {k: _median(v) for k, v in self.passes.items()},
             "ao_pass_ms": _median(self.ao_ms), "fetch_limit_ms": _median(self.fl_ms),
@@ -315,6 +328,19 @@ def targets(records: list[dict]) -> list[dict]:
     out.append({"name": "blur / Half-Res frame (8x8, NoAA)", "value": share,
                 "goal": f"<= {TARGET_BLUR_SHARE:.0%}",
                 "met": None if share is None else share <= TARGET_BLUR_SHARE, "unit": "%"})
+    # The same two ratios with the whitepaper's full-res blur of the half-res AO, for reference.
+    wp = by_id.get("noaa-half-8x8-fullblur")
+    if full and wp:
+        speed = _paired_median(full["samples"]["frame_ms"], wp["samples"]["frame_ms"])
+        out.append({"name": "Full-Res frame / Half-Res frame with the whitepaper's full-res blur (8x8, NoAA)",
+                    "value": speed, "goal": f">= {TARGET_HALF_SPEEDUP}x",
+                    "met": speed >= TARGET_HALF_SPEEDUP, "unit": "x"})
+    if wp:
+        blur = [sum(v) for v in zip(*[ms for n, ms in wp["samples"]["passes"].items() if n.startswith("blur")])]
+        share = _paired_median(blur, wp["samples"]["frame_ms"])
+        out.append({"name": "blur / Half-Res frame with the whitepaper's full-res blur (8x8, NoAA)",
+                    "value": share, "goal": f"<= {TARGET_BLUR_SHARE:.0%}",
+                    "met": share <= TARGET_BLUR_SHARE, "unit": "%"})
     return out
 
 
@@ -336,7 +362,7 @@ def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, 
     path = resolve_scene_path(scene)
     sc, cam = scene_camera(load_scene(path))
     t_start = time.perf_counter()
-    # One Renderer per (MSAA, half-res) on one context keeps every configuration's targets
+    # One Renderer per (MSAA, half-res, blur resolution) on one context keeps every configuration's targets
     # allocated, so the measured rounds can be interleaved over the configurations (a change
     # of load on the machine then hits all of them alike) without reallocating in a frame.
     with Renderer(backend=backend, device=device, glsl_dir=glsl_dir) as base:
@@ -346,7 +372,7 @@ def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, 
         try:
             info = machine_info(base.ctx)
             for cfg in chosen:
-                key = (cfg.msaa, cfg.half_res)
+                key = (cfg.msaa, cfg.half_res, cfg.blur_res)  # targets differ by each
                 if key not in renderers:
                     renderers[key] = base if not renderers else Renderer(base.ctx, glsl_dir=glsl_dir)
                 runs.append(ConfigRun(renderers[key], sc, cam, cfg, (w, h), timer))
@@ -382,11 +408,13 @@ def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, 
 
 
 def _whitepaper_by_id() -> dict:
+    """The whitepaper's fps by the id of the configuration that does what it measured (its
+    Half-Res AO blurs at full res: our -fullblur ids, and the NoBlur cells)."""
     out = {}
     for (title, msaa, cols), fps_rows in zip(TABLES, WHITEPAPER_FPS):
-        for (half, _), fps in zip(ROWS, fps_rows):
+        for half, fps in zip((False, True), fps_rows):
             for (d, s, blur), v in zip(cols, fps):
-                out[BenchConfig(title, msaa, half, d, s, blur).id] = v
+                out[BenchConfig(title, msaa, half, d, s, blur, "full" if half and blur else "ao").id] = v
     return out
 
 
@@ -423,17 +451,20 @@ def markdown(result: dict) -> str:
              f"Median of {result['frames']} frame(s) per configuration, measured in interleaved rounds over "
              f"the configurations, after {result['warmup']} warm-up frame(s) each; "
              f"ms per frame (fps). Timer: {result['timer']}.", ""]
+    wp = result["whitepaper"]["fps"]
     for title, msaa, cols in TABLES:
-        cfgs = [[BenchConfig(title, msaa, half, d, s, blur) for d, s, blur in cols] for half, _ in ROWS]
-        if not any(c.id in by_id for row in cfgs for c in row):
+        cfgs = [[_cell_config(title, msaa, half, res, d, s, blur) for d, s, blur in cols] for half, res, _ in ROWS]
+        if not any(c is not None and c.id in by_id for row in cfgs for c in row):
             continue
         lines.append(f"| {w}x{h} {title} | " + " | ".join(c.column for c in cfgs[0]) + " |")
         lines.append("|---|" + "---|" * len(cols))
-        for row in cfgs:
-            lines.append(f"| {row[0].row} | " + " | ".join(_cell(by_id.get(c.id)) for c in row) + " |")
-        wp = result["whitepaper"]["fps"]
-        lines += ["", f"Whitepaper, {result['whitepaper']['device']} at 1600x1200: "
-                  + "; ".join(f"{row[0].row} " + " / ".join(str(wp[c.id]) for c in row) + " fps" for row in cfgs), ""]
+        for (_, _, name), row in zip(ROWS, cfgs):
+            lines.append(f"| {name} | " + " | ".join(_cell(by_id.get(c.id) if c else None) for c in row) + " |")
+        full_row, half_row = cfgs[0], cfgs[1]
+        wp_half = [cfgs[2][i] or half_row[i] for i in range(len(cols))]  # its NoBlur cells: no blur at all
+        lines += ["", f"Whitepaper, {result['whitepaper']['device']} at 1600x1200 (its Half-Res AO blurs at full "
+                  "resolution): Full-Res AO " + " / ".join(str(wp[c.id]) for c in full_row)
+                  + " fps; Half-Res AO " + " / ".join(str(wp[c.id]) for c in wp_half) + " fps", ""]
     names = pass_names(result["records"])
     lines += ["### Per-pass breakdown (median ms)", "",
               "| configuration | " + " | ".join(names) + " | frame | AO pass | fetch limit | AO / limit |",
@@ -473,7 +504,8 @@ def plot(path, result: dict) -> None:
     import matplotlib.pyplot as plt
 
     recs = result["records"]
-    labels = [f"{r['table']} {'half' if r['half_res'] else 'full'} {r['column']}" for r in recs]
+    labels = [f"{r['table']} {'half' if r['half_res'] else 'full'} {r['column']}"
+              + (" full-res blur" if r.get("blur_res") == "full" else "") for r in recs]
     names = pass_names(recs)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(14, 0.45 * len(recs) + 2.5),
                                   gridspec_kw={"width_ratios": [3, 1]}, sharey=True)

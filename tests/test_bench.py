@@ -33,12 +33,13 @@ def bench_run(tmp_path_factory):
 def test_json_has_a_complete_record_for_every_configuration(bench_run):
     _, data, _ = bench_run
     recs = data["records"]
-    assert len(recs) == 18
-    want = {(msaa, half, d, s, blur) for title, msaa, cols in [("4xAA", 4, [(6, 6, 1), (8, 8, 1), (8, 8, 0)]),
-                                                                ("NoAA", 1, [(6, 6, 1), (8, 8, 1), (8, 8, 0)]),
-                                                                ("NoAA", 1, [(12, 6, 1), (16, 8, 1), (16, 8, 0)])]
-            for half in (False, True) for d, s, blur in cols}
-    assert {(r["msaa"], r["half_res"], r["directions"], r["steps"], r["blur"]) for r in recs} == want
+    assert len(recs) == 24
+    want = {(msaa, half, d, s, blur, res) for title, msaa, cols in [("4xAA", 4, [(6, 6, 1), (8, 8, 1), (8, 8, 0)]),
+                                                                     ("NoAA", 1, [(6, 6, 1), (8, 8, 1), (8, 8, 0)]),
+                                                                     ("NoAA", 1, [(12, 6, 1), (16, 8, 1), (16, 8, 0)])]
+            for half, res in ((False, "ao"), (True, "ao"), (True, "full")) for d, s, blur in cols
+            if blur or res == "ao"}
+    assert {(r["msaa"], r["half_res"], r["directions"], r["steps"], r["blur"], r["blur_res"]) for r in recs} == want
     for r in recs:
         assert RECORD_KEYS <= set(r), r.keys()
         assert isinstance(r["half_res"], bool) and isinstance(r["blur"], bool)
@@ -60,12 +61,15 @@ def test_markdown_reproduces_the_whitepaper_layout(bench_run):
     for i, (title, cols) in zip(headers, LAYOUT):
         assert lines[i] == f"| 64x48 {title} | " + " | ".join(cols) + " |"
         assert lines[i + 2].startswith("| Full-Res AO | ") and lines[i + 3].startswith("| Half-Res AO | ")
+        assert lines[i + 4].startswith("| Half-Res AO, full-res blur | ")
         for row in lines[i + 2:i + 4]:
             cells = row.strip("|").split("|")[1:]
             assert len(cells) == 3 and all(" ms (" in c and "fps)" in c for c in cells)
+        cells = lines[i + 4].strip("|").split("|")[1:]  # no NoBlur cell in the full-res blur row
+        assert all(" ms (" in c for c in cells[:2]) and cells[2].strip() == "-"
     assert "### Per-pass breakdown (median ms)" in r.stdout and "| AO / limit |" in r.stdout
     assert "### Targets" in r.stdout and "Device: " in r.stdout
-    assert "[18/18]" in r.stderr  # progress on stderr, the table alone on stdout
+    assert "[24/24]" in r.stderr  # progress on stderr, the table alone on stdout
 
 
 def test_plot_is_a_png(bench_run):
@@ -75,7 +79,7 @@ def test_plot_is_a_png(bench_run):
 
 def test_configs_filter_and_ids():
     ids = [c.id for c in bench.configurations()]
-    assert len(ids) == len(set(ids)) == 18
+    assert len(ids) == len(set(ids)) == 24
     assert [c.id for c in bench.configurations("noaa-*-8x8")] == ["noaa-full-8x8", "noaa-half-8x8"]
     assert {c.column for c in bench.configurations("4xaa-*")} == {"6x6", "8x8", "8x8 NoBlur"}
 
