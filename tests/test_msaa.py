@@ -70,11 +70,12 @@ def _halo(renderer, name, half_res):
     return float(np.abs(on.ao - ref)[e].mean()), float(np.abs(off.ao - ref)[e].mean()), on, off
 
 
-# Measured at 200x150 on llvmpipe: the edge path cuts the silhouette error by 9-12%.
+# Measured at 200x150 on llvmpipe: the edge path cuts the silhouette error by 10-16% (half res:
+# per-sample upsample in the composite; room 14%, spheres 16%).
 HALO_MARGIN = 0.95
 
 
-@pytest.mark.parametrize("name,half_res", [("room", False), ("spheres", False), ("room", True)])
+@pytest.mark.parametrize("name,half_res", [("room", False), ("spheres", False), ("room", True), ("spheres", True)])
 def test_edge_path_reduces_halos(renderer, name, half_res):
     err_on, err_off, on, off = _halo(renderer, name, half_res)
     assert err_on < HALO_MARGIN * err_off, (err_on, err_off)
