@@ -19,16 +19,18 @@ layout(location = 0) out vec4 o_color;  // RGB colour x AO, A the AO
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
 #if UPSAMPLE
-    float ao;
 #if MSAA_SAMPLES > 1
-    if (texelFetch(u_edges, p, 0).r > 0.5) {
-        ao = 0.0;
-        for (int i = 0; i < MSAA_SAMPLES; ++i)
-            ao += upsample_ao(u_ao, p, texelFetch(u_depth_ms, p, i).r);
-        ao /= float(MSAA_SAMPLES);
-    } else
+    // A loop with a per-pixel trip count rather than an if: llvmpipe runs both sides of an
+    // if for every pixel, but leaves a loop once no pixel of the block needs another pass.
+    // Sample 0 is the resolved depth (resolve.frag), so pixels off edges do one plain pass.
+    int n = texelFetch(u_edges, p, 0).r > 0.5 ? MSAA_SAMPLES : 1;
+    float ao = 0.0;
+    for (int i = 0; i < n; ++i)
+        ao += upsample_ao(u_ao, p, texelFetch(u_depth_ms, p, i).r);
+    ao /= float(n);
+#else
+    float ao = upsample_ao(u_ao, p, texelFetch(u_depth, p, 0).r);
 #endif
-    ao = upsample_ao(u_ao, p, texelFetch(u_depth, p, 0).r);
 #else
     float ao = texelFetch(u_ao, p, 0).r;
 #endif
