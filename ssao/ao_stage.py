@@ -21,8 +21,8 @@ class AOStage:
         self._jitter = None
         self._jitter_key = None
 
-    def _targets(self, size, aosize, blursize, edges: bool):
-        key = (size, aosize, blursize, edges)
+    def _targets(self, size, aosize, blursize, edges: bool, full_copy: bool):
+        key = (size, aosize, blursize, edges, full_copy)
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
@@ -31,7 +31,7 @@ class AOStage:
             t["ao_tmp"] = c.texture(blursize, 2, dtype="f4")
             t["ao_blur"] = c.texture(blursize, 2, dtype="f4")
             names = ["ao_raw", "ao_tmp", "ao_blur"]
-            if blursize != size:  # blurred at the AO's resolution: a full-size copy on request
+            if full_copy:  # blurred at the AO's resolution, upsampled for the caller
                 t["ao_full"] = c.texture(size, 2, dtype="f4")
                 names.append("ao_full")
             for k in names:
@@ -67,7 +67,8 @@ class AOStage:
         aosize = constants.ao_size(size[0], size[1], ao.half_res)
         ao_res_blur = ao.half_res and settings.blur.resolution == "ao"
         use_edges = depth_ms is not None and settings.msaa.edge_threshold > 0
-        t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges)
+        t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges,
+                          ao_res_blur and settings.blur.enabled and full_size_blur)
         jitter = self.jitter(ao.seed, ao.directions)
         if ao.technique == "hbao":
             timed("hbao", lambda: hbao_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao, settings.hbao,

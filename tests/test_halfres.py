@@ -64,12 +64,37 @@ def test_upsample_never_mixes_two_surfaces(renderer):
 def test_upsample_interpolates_on_one_surface(renderer):
     h, w = 20, 30
     depth = np.full((h, w), 5.0, np.float32)
-    ao_half = np.tile(np.linspace(0.1, 0.9, 15, dtype=np.float32), (10, 1))
+    # AO varies along both axes, differently, so a swapped row or column order shows.
+    ao_half = (np.linspace(0.1, 0.5, 10, dtype=np.float32)[:, None] ** 2
+               + np.linspace(0.0, 0.4, 15, dtype=np.float32)[None, :])
     up = _upsample(renderer, depth, ao_half, _at_texels(depth))
-    np.testing.assert_allclose(_at_texels(up), ao_half, atol=1e-6)  # texels land on their own pixel
-    mid = 0.5 * (ao_half[:, :-1] + ao_half[:, 1:])                    # odd columns: the mean of both
-    np.testing.assert_allclose(up[::-1][::2, 1:-1:2][::-1], mid, atol=1e-5)
-    assert np.abs(up[:, -1] - ao_half[:, -1].repeat(2)).max() < 1e-6  # the last column clamps
+    gl = up[::-1]                                 # GL rows: pixel (2i, 2j) holds texel (i, j)
+    half = ao_half[::-1]
+    np.testing.assert_allclose(gl[::2, ::2], half, atol=1e-6)  # texels land on their own pixel
+    np.testing.assert_allclose(gl[::2, 1:-1:2], 0.5 * (half[:, :-1] + half[:, 1:]), atol=1e-5)
+    np.testing.assert_allclose(gl[1:-1:2, ::2], 0.5 * (half[:-1] + half[1:]), atol=1e-5)
+    np.testing.assert_allclose(gl[1:-1:2, 1:-1:2],
+                               0.25 * (half[:-1, :-1] + half[:-1, 1:] + half[1:, :-1] + half[1:, 1:]), atol=1e-5)
+    # The last row and column (odd) clamp: their outer neighbour is the texel itself.
+    np.testing.assert_allclose(gl[::2, -1], half[:, -1], atol=1e-6)
+    np.testing.assert_allclose(gl[-1, ::2], half[-1], atol=1e-6)
+
+
+def test_upsample_never_blends_in_background_even_with_sharpness_0(renderer):
+    import test_halfres as me
+
+    h, w = 4, 8
+    depth = np.full((h, w), 3.0, np.float32)
+    depth[:, 4:] = 0.0  # background from column 4: column 3 sits between a surface and background texel
+    d_half = _at_texels(depth)
+    ao_half = np.where(d_half > 0, 0.2, 1.0).astype(np.float32)
+    old = me.SHARPNESS
+    try:
+        for me.SHARPNESS in (0.0, 40.0):
+            up = _upsample(renderer, depth, ao_half, d_half)
+            assert np.allclose(up[:, :4], 0.2) and np.all(up[:, 4:] == 1.0), (me.SHARPNESS, up)
+    finally:
+        me.SHARPNESS = old
 
 
 def test_upsample_falls_back_to_the_nearest_depth_on_a_missed_feature(renderer):
@@ -116,13 +141,23 @@ def test_ao_res_blur_is_as_faithful_to_ground_truth(renderer):
         assert r["ao"][key] >= full_r - 0.01, (key, r)
 
 
-def test_texture_api_returns_full_size_half_res_ao(renderer):
+def test_api_returns_full_size_half_res_ao(renderer):
     import ssao
 
     scene, cam = scene_camera(load_scene("room"))
+    P = cam.projection(160 / 120)
     f = renderer.render(scene, cam, RenderSettings(width=160, height=120), half_res=True)
-    a = ssao.ambient_occlusion(f.depth, f.normal, projection=cam.projection(160 / 120), radius=f.radius,
-                               ctx=renderer.ctx, half_res=True)
+    a = ssao.ambient_occlusion(f.depth, f.normal, projection=P, radius=f.radius, ctx=renderer.ctx, half_res=True)
     assert a.shape == (120, 160)
     fg = f.depth > 0
     assert float(np.abs(a - f.ao)[fg].mean()) < 0.005  # the same passes on the same buffers
+    # The texture API: full size with blur (either resolution), the raw half-size AO without.
+    ctx = renderer.ctx
+    depth = ctx.texture((160, 120), 1, np.ascontiguousarray(f.depth[::-1]).tobytes(), dtype="f4")
+    try:
+        for kw, size in [({}, (160, 120)), ({"blur_res": "full"}, (160, 120)), ({"blur": False}, (80, 60))]:
+            tex = ssao.ambient_occlusion_texture(ctx, depth, projection=P, radius=f.radius, half_res=True, **kw)
+            assert tex.size == size, kw
+    finally:
+        depth.release()
+        ssao.release(ctx)

@@ -29,6 +29,8 @@ VARIANTS = [
     {"technique": "raymarch", "steps": 4, "rays_per_dir": 2},
     {"msaa": "4"},
     {"half_res": True},
+    {"half_res": True, "blur_res": "full"},
+    {"half_res": True, "msaa": "4"},
 ]
 SCENES = ("spheres", "thin")
 SIZES = ("64x48", "80x60")

@@ -13,11 +13,14 @@ float upsample_ao(sampler2D ao_tex, ivec2 p, float z) {
     vec4 d = textureGather(ao_tex, uv, 1);
     vec2 f = vec2(p & 1) * 0.5;
     vec4 wb = vec4((1.0 - f.x) * f.y, f.x * f.y, f.x * (1.0 - f.y), (1.0 - f.x) * (1.0 - f.y));
-    vec4 dz = mix(vec4(1e30), abs(d - z), greaterThan(d, vec4(0.0)));  // background texels: never
+    bvec4 fg = greaterThan(d, vec4(0.0));  // background texels never contribute
+    vec4 dz = mix(vec4(1e30), abs(d - z), fg);
     vec4 x = dz * (u_sharpness / z);
-    vec4 w = wb * exp2(-min(x * x, vec4(126.0)));
+    vec4 w = wb * exp2(-min(x * x, vec4(126.0))) * vec4(fg);
     float wsum = dot(w, vec4(1.0));
-    float best = min(min(dz.x, dz.y), min(dz.z, dz.w));
-    float nearest = dz.x == best ? a.x : dz.y == best ? a.y : dz.z == best ? a.z : a.w;
+    // Nearest in depth; on a tie, the texel with the larger bilinear weight.
+    vec4 key = dz - wb * 1e-7 * max(z, 1.0);
+    float best = min(min(key.x, key.y), min(key.z, key.w));
+    float nearest = key.x == best ? a.x : key.y == best ? a.y : key.z == best ? a.z : a.w;
     return wsum > 1e-3 ? dot(w, a) / wsum : nearest;
 }
