@@ -83,9 +83,9 @@ float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
         vec3 D = vec3(xy * zs, zs) - P;
 #endif
         // Background (depth 0) and samples beyond R never occlude.
-        float r2 = zs > 0.0 ? dot(D, D) : 1e30;
-        bool inside = r2 < r2_max;
-        float sin_s = -D.z * inversesqrt(max(r2, 1e-30));
+        float r2 = dot(D, D);
+        bool inside = zs > 0.0 && r2 < r2_max;
+        float sin_s = -D.z * inversesqrt(r2 + 1e-30);
         float w = 1.0 - falloff * r2;
 #if QUALITY == 2
         // Tangent recomputed for this texel's own offset; bias added in tangent space.
