@@ -65,7 +65,9 @@ float tangent_sin(vec3 P, vec3 N, float ndp, vec4 ray_k, vec2 pixel) {
 // occlusion. Branch-free body: llvmpipe runs every lane through both sides of a branch.
 float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
     March m = pattern_march(pt, dir);
-    float ao = 0.0;
+    // The occlusion sum(W(r) up) is sum(up) - falloff sum(r^2 up), and sum(up) telescopes to
+    // the horizon's total rise: a sample adds one product instead of a weight and a product.
+    float r2_up = 0.0, h0 = sin_h;
     float r2_max = u_radius * u_radius, falloff = u_attenuation * u_inv_r2;
 #if QUALITY == 2
     float h_prev = 0.0;
@@ -83,10 +85,9 @@ float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
         vec3 D = vec3(xy * zs, zs) - P;
 #endif
         // Background (depth 0) and samples beyond R never occlude.
-        float r2 = dot(D, D);
+        float r2 = fma(D.x, D.x, fma(D.y, D.y, fma(D.z, D.z, 1e-30)));  // > 0 for the inversesqrt
         bool inside = zs > 0.0 && r2 < r2_max;
-        float sin_s = -D.z * inversesqrt(r2 + 1e-30);
-        float w = 1.0 - falloff * r2;
+        float sin_s = -D.z * inversesqrt(r2);
 #if QUALITY == 2
         // Tangent recomputed for this texel's own offset; bias added in tangent space.
         float h = sin_s - sin_from_tan(tangent_tan(P, N, vec2(q)) + u_tan_bias);
@@ -96,9 +97,14 @@ float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
         float up = inside ? max(sin_s - sin_h, 0.0) : 0.0;
         sin_h += up;
 #endif
-        ao += w * up;
+        r2_up += r2 * up;
     }
-    return ao;
+    // falloff from a local, not the uniforms: llvmpipe code for the loop is slower otherwise.
+#if QUALITY == 2
+    return h_prev - falloff * r2_up;
+#else
+    return (sin_h - h0) - falloff * r2_up;
+#endif
 }
 
 void main() {
