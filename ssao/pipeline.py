@@ -77,6 +77,7 @@ class Renderer:
         self._target_key = None
         self._mesh = None
         self._mesh_key = None
+        self._order_view = self._order = None  # the view the index buffer is ordered for
         self.ao_stage = AOStage(self.ctx, self.lib)
         self._queries: dict = {}
 
@@ -146,22 +147,31 @@ class Renderer:
         self._targets, self._target_key = t, key
         return t
 
-    def _ensure_mesh(self, scene: Scene):
+    def _ensure_mesh(self, scene: Scene, view: np.ndarray):
         # Keyed on the program too: a shader reload replaces it and the VAO must follow.
         prog = self.lib.get(scene3d_pass.SPEC)
         key = (id(scene), id(prog))
-        if key == self._mesh_key:
-            return self._mesh
-        self._release_mesh()
-        positions, indices, base = [], [], 0
-        for _, pos, idx in scene.meshes:
-            positions.append(pos)
-            indices.append(idx.astype(np.uint32) + base)
-            base += len(pos)
-        vbo = self.ctx.buffer(np.concatenate(positions).astype("f4").tobytes())
-        ibo = self.ctx.buffer(np.concatenate(indices).astype("u4").tobytes())
-        vao = self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
-        self._mesh, self._mesh_key = (vao, vbo, ibo, scene), key
+        if key != self._mesh_key:
+            self._release_mesh()
+            positions, indices, base = [], [], 0
+            for _, pos, idx in scene.meshes:
+                positions.append(pos)
+                indices.append(idx.astype(np.uint32) + base)
+                base += len(pos)
+            pos = np.concatenate(positions).astype("f4")
+            order = scene3d_pass.DrawOrder(pos, np.concatenate(indices))
+            vbo = self.ctx.buffer(pos.tobytes())
+            ibo = self.ctx.buffer(reserve=4 * 3 * len(order.triangles))
+            vao = self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
+            self._mesh, self._mesh_key = (vao, vbo, ibo, scene, order), key
+            self._order_view, self._order = None, None
+        vao, _, ibo, _, order = self._mesh
+        view_key = np.asarray(view, dtype=np.float64).tobytes()
+        if view_key != self._order_view:  # the index order is a function of the view alone
+            idx = order.indices(view)
+            if self._order is None or not np.array_equal(idx, self._order):
+                ibo.write(idx.tobytes())
+            self._order_view, self._order = view_key, idx
         return self._mesh
 
     def _release_mesh(self):
@@ -169,6 +179,7 @@ class Renderer:
             for obj in self._mesh[:3]:
                 obj.release()
         self._mesh, self._mesh_key = None, None
+        self._order_view = self._order = None
 
     def _timed(self, name, timings, fn):
         q = self._queries.get(name)
@@ -201,7 +212,7 @@ class Renderer:
         w, h = settings.size
         ao_s = settings.ao
         t = self._ensure_targets((w, h), samples)
-        vao = self._ensure_mesh(scene)[0]
+        vao = self._ensure_mesh(scene, camera.view)[0]
         radius = constants.ao_radius(ao_s, scene.diagonal)
         timings: dict = {}
         lib = self.lib

@@ -256,3 +256,69 @@ def test_exr_composite_is_float_not_8bit(tmp_path):
 def test_edge_threshold_range_checked_before_gl(tmp_path):
     r = run_cli("render", "room", "--size", "32x24", "--edge-threshold", "-1", "-o", tmp_path / "o.png")
     assert r.returncode == 2 and "edge_threshold" in r.stderr and not (tmp_path / "o.png").exists()
+
+
+# --- Scene3D draw order (front to back) ------------------------------------------------------
+
+NAVE = Path(__file__).resolve().parents[1] / "scenes" / "nave.glb"
+
+
+def _flat(scene):
+    """All of a scene's triangles as one (T, 3) uint32 array into the concatenated positions."""
+    starts = np.cumsum([0] + [len(m[1]) for m in scene.meshes])[:-1]
+    tri = np.concatenate([i.astype(np.int64) + b for (_, _, i), b in zip(scene.meshes, starts)])
+    return np.concatenate([m[1] for m in scene.meshes]), tri.astype(np.uint32)
+
+
+def test_draw_order_is_a_permutation_of_whole_triangles():
+    from ssao.passes.scene3d import DrawOrder
+
+    scene, cam = scene_camera(load_scene(NAVE))
+    pos, tri = _flat(scene)
+    out = DrawOrder(pos, tri).indices(cam.view).reshape(-1, 3)
+    assert out.dtype == np.uint32 and out.shape == tri.shape
+    # Same triangles, each with its own vertex order (winding) intact.
+    assert sorted(map(tuple, out)) == sorted(map(tuple, tri))
+    assert not np.array_equal(out, tri), "the nave's file order is not front to back"
+
+
+def test_draw_order_puts_the_nearer_quad_first_and_follows_the_camera():
+    from ssao.passes.scene3d import DrawOrder
+
+    quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    pos = np.concatenate([quad, quad + [0, 0, -10]]).astype(np.float32)  # a near and a far quad
+    tri = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]], np.uint32)
+    order = DrawOrder(pos, tri)
+    front = Camera(pose=look_at((0.5, 0.5, 5.0), (0.5, 0.5, 0.0))).view
+    back = Camera(pose=look_at((0.5, 0.5, -15.0), (0.5, 0.5, -10.0))).view
+    np.testing.assert_array_equal(order.indices(front).reshape(-1, 3), tri)
+    np.testing.assert_array_equal(order.indices(back).reshape(-1, 3), tri[[2, 3, 0, 1]])
+
+
+def test_draw_order_changes_depth_only_at_z_ties_and_not_with_history(renderer):
+    """Front to back rejects hidden fragments early; the image is the file order's except where
+    two surfaces meet within z-buffer precision, and a view renders the same whatever view
+    came before it."""
+    from ssao.passes import scene3d
+
+    scene, cam = scene_camera(load_scene(NAVE))
+    _, side = scene_camera(scene, orbit=(40.0, 10.0))
+    s = RenderSettings(width=320, height=240)
+    a = renderer.render(scene, cam, s, technique="none")
+    renderer.render(scene, side, s, technique="none")  # re-orders the index buffer
+    b = renderer.render(scene, cam, s, technique="none")
+    np.testing.assert_array_equal(a.depth, b.depth)
+    np.testing.assert_array_equal(a.normal, b.normal)
+
+    file_order = _flat(scene)[1].reshape(-1)
+    orig = scene3d.DrawOrder.indices
+    try:
+        scene3d.DrawOrder.indices = lambda self, view: file_order
+        renderer._order_view = None
+        c = renderer.render(scene, cam, s, technique="none")
+    finally:
+        scene3d.DrawOrder.indices = orig
+        renderer._order_view = None
+    rel = np.abs(a.depth - c.depth) / np.maximum(c.depth, 1e-6)
+    assert np.count_nonzero(rel > 1e-6) <= 0.0005 * rel.size
+    assert rel.max() < 1e-4  # z-buffer precision, not a different surface
