@@ -23,20 +23,20 @@ uniform sampler2D u_edges;
 layout(location = 0) out vec2 o_ao;
 
 float blur_at(ivec2 p, float zc, ivec2 size, ivec2 ao_size) {
-    if (zc <= 0.0) return 1.0;  // background (or a background sample): unoccluded
     float k = u_sharpness / zc;
     float sum = 0.0, wsum = 0.0;
-    // Taps outside the image are skipped; only pixels near the border need the test.
+    // Per-pixel tap range, clipped to the image; none for background (AO 1). A loop bound
+    // rather than a continue or an early return: llvmpipe runs masked-off code for every
+    // pixel of a block, but leaves a loop once no pixel of the block needs another pass.
     int along = u_direction.x != 0 ? p.x : p.y;
     int extent = u_direction.x != 0 ? size.x : size.y;
-    bool inside = along >= KERNEL_RADIUS && along < extent - KERNEL_RADIUS;
-    for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
-        ivec2 q = p + u_direction * r;
-        if (!inside && (any(lessThan(q, ivec2(0))) || any(greaterThanEqual(q, size)))) continue;
-        vec2 t = texelFetch(u_ao, min(q >> AO_SHIFT, ao_size - 1), 0).rg;
-        if (t.y <= 0.0) continue;
+    int first = max(-KERNEL_RADIUS, -along);
+    int last = zc > 0.0 ? min(KERNEL_RADIUS, extent - 1 - along) : first - 1;
+    for (int r = first; r <= last; ++r) {
+        vec2 t = texelFetch(u_ao, min((p + u_direction * r) >> AO_SHIFT, ao_size - 1), 0).rg;
         float dz = (t.y - zc) * k;
-        float w = exp2(-float(r * r) * u_falloff - dz * dz);
+        // Background taps (depth 0) get no weight.
+        float w = t.y > 0.0 ? exp2(-float(r * r) * u_falloff - dz * dz) : 0.0;
         sum += w * t.x;
         wsum += w;
     }
