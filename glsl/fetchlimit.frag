@@ -25,7 +25,7 @@ float march_sum(Pattern pt, vec2 dir) {
 
 void main() {
     Pattern pt;
-    if (!pattern_setup(pt)) { o_ao = 1.0; return; }
+    bool ok = pattern_setup(pt);
     float sum = pt.z;
 #if QUALITY != 0
 #if USE_NORMALS
@@ -38,14 +38,14 @@ void main() {
 #endif
     vec2 dir = pattern_first_direction(pt);
 #if QUALITY == 0
-    for (int d = 0; d < NUM_DIRECTIONS / 2; ++d, dir = pattern_next_direction(dir))
+    for (int d = 0; d < pattern_directions(pt) / 2; ++d, dir = pattern_next_direction(dir))
         sum += march_sum(pt, dir) + march_sum(pt, -dir);
 #else
-    for (int d = 0; d < NUM_DIRECTIONS; ++d, dir = pattern_next_direction(dir))
+    for (int d = 0; d < pattern_directions(pt); ++d, dir = pattern_next_direction(dir))
         sum += march_sum(pt, dir);
 #endif
     // Written so the fetches cannot be optimized away; the value means nothing.
-    o_ao = fract(sum);
+    o_ao = ok ? fract(sum) : 1.0;
 #ifdef COUNT_FETCHES
     o_ao = float(g_fetch_count);
 #endif

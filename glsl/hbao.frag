@@ -109,7 +109,7 @@ float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
 
 void main() {
     Pattern pt;
-    if (!pattern_setup(pt)) { o_ao = vec2(1.0, max(pt.z, 0.0)); return; }  // background or radius under a pixel
+    bool ok = pattern_setup(pt);  // false: background or radius under a pixel
     vec3 P = view_pos(vec2(pt.p), pt.z);
     vec4 ray_k = ray_coefficients();
 
@@ -130,14 +130,14 @@ void main() {
     // the lower half sphere's occlusion is subtracted. sin(max(bias, 1e-3) - pi/2):
     float start = -min(u_cos_bias, COS_EPS);
     vec2 dir = pattern_first_direction(pt);
-    for (int d = 0; d < NUM_DIRECTIONS / 2; ++d, dir = pattern_next_direction(dir)) {
+    for (int d = 0; d < pattern_directions(pt) / 2; ++d, dir = pattern_next_direction(dir)) {
         float fwd = march(pt, P, N, ray_k, dir, start);
         float bwd = march(pt, P, N, ray_k, -dir, start);
         ao += 2.0 * max(0.5 * (fwd + bwd) - 1.0, 0.0);
     }
 #else
     vec2 dir = pattern_first_direction(pt);
-    for (int d = 0; d < NUM_DIRECTIONS; ++d, dir = pattern_next_direction(dir)) {
+    for (int d = 0; d < pattern_directions(pt); ++d, dir = pattern_next_direction(dir)) {
         float start = 0.0;
 #if QUALITY == 1
         // Horizon starts at the tangent angle plus the bias: h0 = t + bias, at most pi/2 - 1e-3.
@@ -150,6 +150,7 @@ void main() {
     }
 #endif
     o_ao = vec2(clamp(1.0 - ao * u_ao_scale_factor, 0.0, 1.0), pt.z);
+    if (!ok) o_ao = vec2(1.0, max(pt.z, 0.0));
 #ifdef COUNT_FETCHES
     o_ao = vec2(float(g_fetch_count), pt.z);
 #endif

@@ -17,20 +17,19 @@ struct Pattern {
 };
 
 // Fills `pt`; false when the pixel is unoccluded without sampling: background, or a
-// projected radius under one pixel.
+// projected radius under one pixel (pt.n is then 0, and the pixel marches no direction).
 bool pattern_setup(out Pattern pt) {
     pt.p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
     pt.z = fetch_depth(u_depth, pt.p);
-    if (pt.z <= 0.0) return false;
-    float radius_px = u_ortho > 0.5 ? u_radius_px_at_1 : u_radius_px_at_1 / pt.z;
+    float radius_px = u_ortho > 0.5 ? u_radius_px_at_1 : u_radius_px_at_1 / max(pt.z, 1e-30);
     float num_steps = min(float(NUM_STEPS), radius_px);
-    if (num_steps < 1.0) return false;
-    pt.n = int(num_steps);
+    bool ok = pt.z > 0.0 && num_steps >= 1.0;
+    pt.n = ok ? int(num_steps) : 0;
     pt.step_px = radius_px / float(pt.n + 1);
     vec4 rnd = texelFetch(u_jitter, ivec2(gl_FragCoord.xy) & (JITTER_TILE - 1), 0);
     pt.rot = rnd.xy;
     pt.jit = rnd.z;
-    return true;
+    return ok;
 }
 
 // Directions d = 0, 1, ... are (cos 2 pi d / Nd, sin 2 pi d / Nd) rotated by the pixel's
@@ -40,6 +39,10 @@ const float DIR_COS = cos(6.28318530717959 / float(NUM_DIRECTIONS));
 const float DIR_SIN = sin(6.28318530717959 / float(NUM_DIRECTIONS));
 
 vec2 pattern_first_direction(Pattern pt) { return pt.rot; }
+
+// Directions to march: none for a pixel without samples. A loop bound rather than an early
+// return: llvmpipe leaves a loop once no pixel of its block needs another pass.
+int pattern_directions(Pattern pt) { return pt.n > 0 ? NUM_DIRECTIONS : 0; }
 
 vec2 pattern_next_direction(vec2 dir) {
     return vec2(DIR_COS * dir.x - DIR_SIN * dir.y, DIR_SIN * dir.x + DIR_COS * dir.y);
