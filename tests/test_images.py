@@ -77,6 +77,17 @@ def test_png_float_is_clipped_and_nan_is_zero(tmp_path):
     np.testing.assert_allclose(back, [0, 0, 128 / 255, 1, 1, 0], atol=1e-7)
 
 
+def test_png_and_tiff_quantization_rounds_to_nearest_and_maps_infinities(tmp_path):
+    data = np.array([[np.inf, -np.inf, 0.5 / 255, 0.49 / 255, 254.5 / 255, 1e-300]], dtype=np.float64)
+    for ext, scale in ((".png", 255), (".tif", 65535)):
+        path = tmp_path / f"q{ext}"
+        images.write_image(path, data)
+        back = np.rint(images.read_image(path)[0, :, 0] * scale)
+        expect = np.rint(np.clip(np.nan_to_num(data[0]), 0, 1) * scale)
+        np.testing.assert_array_equal(back, expect)
+        assert back[0] == scale and back[1] == 0
+
+
 def test_grayscale_and_channel_names(tmp_path, rgb):
     gray = rgb[:, :, 0]
     path = tmp_path / "g.exr"
