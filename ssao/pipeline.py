@@ -242,17 +242,22 @@ class Renderer:
     def _read_back(self, frame, t, size, use_ao, edges):
         w, h = size
 
-        def img(fbo, attachment, comps, dtype="f4"):
+        # Each image is one copy out of the bytes GL returns (flipped to top row first): in a
+        # fresh process most of the read-back's time is first touches of new memory.
+        def view(fbo, attachment, comps, dtype="f4"):
             raw = fbo.read(components=comps, attachment=attachment, dtype=dtype)
             a = np.frombuffer(raw, dtype=np.float32 if dtype == "f4" else np.uint8)
-            a = a.reshape(fbo.height, fbo.width, comps)[::-1]
+            return a.reshape(fbo.height, fbo.width, comps)[::-1]
+
+        def img(fbo, attachment, comps, dtype="f4"):
+            a = view(fbo, attachment, comps, dtype)
             return np.ascontiguousarray(a if comps > 1 else a[..., 0])
 
-        out = img(t["fbo_out"], 0, 4)
+        out = view(t["fbo_out"], 0, 4)
         frame.color = np.ascontiguousarray(out[..., :3])
         frame.ao = np.ascontiguousarray(out[..., 3])
         scene_fbo = t.get("fbo_color") or t["fbo_scene"]
-        frame.scene_color = img(scene_fbo, 0, 3, "f1").astype(np.float32) / 255.0
+        frame.scene_color = np.divide(view(scene_fbo, 0, 3, "f1"), np.float32(255.0), dtype=np.float32)
         res_fbo = t.get("fbo_resolve")
         if res_fbo is not None:
             frame.depth, frame.normal = img(res_fbo, 0, 1), img(res_fbo, 1, 3)
