@@ -1,7 +1,7 @@
 #version 450 core
 // Fetch-limit kernel: the floor the HBAO pass is measured against. It reads exactly the
 // texels hbao.frag reads (common/hbao_pattern.glsl: same jitter, step lengths, step counts
-// and early-outs, the same normal fetch or depth-only reconstruction) and only sums them,
+// and loop bounds, the same normal fetch or depth-only reconstruction) and only sums them,
 // so its time is what the fetches alone cost at the AO resolution.
 // Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS.
 #include "common/view.glsl"

@@ -99,7 +99,8 @@ float march(Pattern pt, vec3 P, vec3 N, vec4 ray_k, vec2 dir, float sin_h) {
 #endif
         r2_up += r2 * up;
     }
-    // falloff from a local, not the uniforms: llvmpipe code for the loop is slower otherwise.
+    // falloff is the local set before the loop: with the uniforms in this return instead,
+    // llvmpipe's code for the loop is 1.5x slower (BENCHMARKS.md, attempt 26a).
 #if QUALITY == 2
     return h_prev - falloff * r2_up;
 #else

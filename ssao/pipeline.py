@@ -152,14 +152,20 @@ class Renderer:
         prog = self.lib.get(scene3d_pass.SPEC)
         key = (id(scene), id(prog))
         if key != self._mesh_key:
+            # The draw order depends on the scene alone: a shader reload keeps it.
+            old = self._mesh
+            order = old[4] if old is not None and old[3] is scene else None
             self._release_mesh()
             positions, indices, base = [], [], 0
             for _, pos, idx in scene.meshes:
                 positions.append(pos)
                 indices.append(idx.astype(np.uint32) + base)
                 base += len(pos)
+            if not base or not sum(len(i) for i in indices):
+                raise UserError(f"scene {scene.name + ' ' if scene.name else ''}has no triangles to render")
             pos = np.concatenate(positions).astype("f4")
-            order = scene3d_pass.DrawOrder(pos, np.concatenate(indices))
+            if order is None:
+                order = scene3d_pass.DrawOrder(pos, np.concatenate(indices))
             vbo = self.ctx.buffer(pos.tobytes())
             ibo = self.ctx.buffer(reserve=4 * 3 * len(order.triangles))
             vao = self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
@@ -249,13 +255,15 @@ class Renderer:
             a = np.frombuffer(raw, dtype=np.float32 if dtype == "f4" else np.uint8)
             return a.reshape(fbo.height, fbo.width, comps)[::-1]
 
+        # np.array(copy=True), not ascontiguousarray: a one-row image's view is already
+        # contiguous and would stay a read-only view of GL's bytes.
         def img(fbo, attachment, comps, dtype="f4"):
             a = view(fbo, attachment, comps, dtype)
-            return np.ascontiguousarray(a if comps > 1 else a[..., 0])
+            return np.array(a if comps > 1 else a[..., 0], order="C", copy=True)
 
         out = view(t["fbo_out"], 0, 4)
-        frame.color = np.ascontiguousarray(out[..., :3])
-        frame.ao = np.ascontiguousarray(out[..., 3])
+        frame.color = np.array(out[..., :3], order="C", copy=True)
+        frame.ao = np.array(out[..., 3], order="C", copy=True)
         scene_fbo = t.get("fbo_color") or t["fbo_scene"]
         frame.scene_color = np.divide(view(scene_fbo, 0, 3, "f1"), np.float32(255.0), dtype=np.float32)
         res_fbo = t.get("fbo_resolve")

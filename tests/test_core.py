@@ -322,3 +322,21 @@ def test_draw_order_changes_depth_only_at_z_ties_and_not_with_history(renderer):
     rel = np.abs(a.depth - c.depth) / np.maximum(c.depth, 1e-6)
     assert np.count_nonzero(rel > 1e-6) <= 0.0005 * rel.size
     assert rel.max() < 1e-4  # z-buffer precision, not a different surface
+
+
+def test_scene_without_triangles_is_a_user_error(renderer):
+    from ssao.errors import UserError
+
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    scene = from_arrays(pos, np.zeros((0, 3), np.uint32), camera=Camera(pose=look_at((0, 0, 3), (0, 0, 0))))
+    with pytest.raises(UserError, match="no triangles"):
+        renderer.render(scene, scene.camera, RenderSettings(width=64, height=48))
+
+
+def test_one_row_frame_arrays_are_writable_copies(renderer):
+    scene = plane_scene(distance=5.0)
+    _, cam = scene_camera(scene, scene.camera)
+    f = renderer.render(scene, cam, RenderSettings(width=64, height=1))
+    for name in ("color", "scene_color", "depth", "normal", "ao"):
+        a = getattr(f, name)
+        assert a.flags.c_contiguous and a.flags.writeable and a.flags.owndata, name

@@ -34,7 +34,8 @@ class DrawOrder:
     def indices(self, view: np.ndarray) -> np.ndarray:
         """The flat uint32 index array for `view` (world to GL eye, camera looking down -z)."""
         v = np.asarray(view, dtype=np.float64)
-        depth = -(self.centre @ v[2, :3] + v[2, 3])
+        c = self.centre  # element-wise, not a BLAS matmul: the same bits on any CPU
+        depth = -(c[:, 0] * v[2, 0] + c[:, 1] * v[2, 1] + c[:, 2] * v[2, 2] + v[2, 3])
         bins = np.argsort(depth, kind="stable")
         count = self.count[bins]
         # Output slot k of a bin maps to its start + (k - the bin's first slot).
