@@ -1,5 +1,6 @@
-"""Checks a glTF 2.0 file (.gltf or .glb) from an untrusted source before any mesh
-library reads it, and turns it into a clean, self-contained GLB with only the geometry.
+"""Checks a glTF 2.0 file (.gltf or .glb) from an untrusted source before anything of it
+is used, and flattens it to world-space triangles (or a clean, self-contained GLB with
+only the geometry).
 
 What is checked (each failure is a UserError with one line naming the file and the item):
 
@@ -24,11 +25,13 @@ What is checked (each failure is a UserError with one line naming the file and t
   hence no cycles); transforms and camera parameters are finite numbers in range.
 * an empty scene (no nodes, or no triangles at all) is a clear error.
 
-`check_gltf` returns the validated JSON (for cameras) and a GLB that holds only what the
-renderer needs: one triangle-list primitive per mesh (strips and fans converted,
-primitives merged), float32 positions, uint32 indices, the node tree with its
-transforms.  No materials, images, extensions or extras are passed on, and no buffer
-has a URI, so the mesh library reading it never touches the file system.
+`check_gltf` returns the validated JSON (for cameras) and the flattened scene: per mesh
+node, its world-space float32 positions and uint32 triangles (one triangle list per mesh:
+strips and fans converted, primitives merged). On request (`SafeGltf.glb`) the same scene
+as a clean GLB that holds only that geometry and the node tree with its transforms: no
+materials, images, extensions or extras, and no buffer with a URI, so a mesh library
+reading it never touches the file system. `load_scene` uses the flattened scene directly:
+reading a glTF file needs no mesh library (and no trimesh import, ~0.4 s).
 """
 from __future__ import annotations
 
@@ -39,8 +42,10 @@ import math
 import stat
 import struct
 import urllib.parse
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -71,12 +76,18 @@ TRIANGLE_MODES = (4, 5, 6)
 
 @dataclass
 class SafeGltf:
-    """A checked glTF file: its JSON document and a clean GLB of its geometry."""
+    """A checked glTF file: its JSON document and its flattened geometry."""
 
     doc: dict
-    glb: bytes
+    meshes: list        # (node name, world-space float32 positions (N,3), uint32 triangles (M,3), mesh name) per mesh node
     vertices: int       # in the flattened scene, instances counted
     triangles: int
+    _make_glb: Callable[[], bytes] = field(default=None, repr=False)
+
+    @cached_property
+    def glb(self) -> bytes:
+        """The same scene as a clean geometry-only GLB (built on first use)."""
+        return self._make_glb()
 
 
 def _show(text, limit: int = 80) -> str:
@@ -583,7 +594,35 @@ class _Validator(_Checker):
             if not mesh_prims:
                 self.fail("the scene has no meshes")
             self.fail("the scene has no triangles to render (points and lines are not drawn)")
-        return SafeGltf(self.doc, self.clean_glb(roots, mesh_prims), verts, tris)
+        arrays = self.all_mesh_arrays(mesh_prims)
+        visits = self.world_matrices(roots)
+        return SafeGltf(self.doc, self.flattened(visits, arrays), verts, tris,
+                        lambda: self.clean_glb(visits, arrays))
+
+    def all_mesh_arrays(self, mesh_prims: dict) -> dict:
+        """mesh index -> (positions, triangles), or None for a mesh without triangles; read in
+        mesh order, so that of several bad meshes the first is the one named."""
+        return {m: self.mesh_arrays(m, mesh_prims[m]) for m in sorted(mesh_prims)}
+
+    def flattened(self, visits, arrays: dict) -> list:
+        """(node name, world-space float32 positions, uint32 triangles, mesh name) per mesh
+        node, in the order of `visits` (the order trimesh loads the clean GLB in: the same
+        scene either way). A node without a name is called after its mesh, a mesh without
+        one mesh_<index>. Positions are transformed in float64, then rounded once."""
+        out = []
+        for i, world in visits:
+            node = self.nodes[i]
+            a = arrays.get(node.get("mesh"))
+            if a is None:
+                continue
+            pos, tri = a
+            world_pos = pos.astype(np.float64) @ world[:3, :3].T + world[:3, 3]
+            m = node["mesh"]
+            mesh_name = self.meshes[m].get("name")
+            mesh_name = mesh_name if isinstance(mesh_name, str) and mesh_name else f"mesh_{m}"
+            name = node["name"] if isinstance(node.get("name"), str) and node["name"] else mesh_name
+            out.append((name, np.ascontiguousarray(world_pos, dtype=np.float32), tri, mesh_name))
+        return out
 
     def mesh_arrays(self, m: int, prims) -> tuple[np.ndarray, np.ndarray] | None:
         """Mesh m's primitives merged: float32 positions (N,3) and uint32 triangles (M,3)."""
@@ -620,8 +659,6 @@ class _Validator(_Checker):
         are skipped and a path of up to MULTI_DOT_DEPTH matrices is multiplied with multi_dot
         (so shallow scenes load bit for bit as they always did), a deeper one step by step
         from its parent's world matrix."""
-        from trimesh import transformations as tf
-
         eye = np.eye(4)
         out = []
         stack = [(r, [], eye, 1) for r in roots]
@@ -631,9 +668,9 @@ class _Validator(_Checker):
                 node = self.nodes[i]
                 local = np.array(node["matrix"], dtype=np.float64).reshape((4, 4)).T if "matrix" in node else eye
                 if "translation" in node:
-                    local = np.dot(local, tf.translation_matrix(node["translation"]))
+                    local = np.dot(local, _translation_matrix(node["translation"]))
                 if "rotation" in node:
-                    local = np.dot(local, tf.quaternion_matrix(np.reshape(node["rotation"], 4)[[3, 0, 1, 2]]))
+                    local = np.dot(local, _quaternion_matrix(np.reshape(node["rotation"], 4)[[3, 0, 1, 2]]))
                 if "scale" in node:
                     local = np.dot(local, np.diag(np.concatenate((node["scale"], [1.0]))))
                 if chain is not None:
@@ -652,7 +689,7 @@ class _Validator(_Checker):
                 stack.extend((c, chain, world, depth + 1) for c in node.get("children", []))
         return out
 
-    def clean_glb(self, roots: list[int], mesh_prims: dict) -> bytes:
+    def clean_glb(self, visits, arrays: dict) -> bytes:
         blob = bytearray()
         views, accessors, meshes, new_mesh = [], [], [], {}
 
@@ -665,11 +702,10 @@ class _Validator(_Checker):
                               "count": int(arr.shape[0]), "type": kind})
             return len(accessors) - 1
 
-        for m in sorted(mesh_prims):
-            arrays = self.mesh_arrays(m, mesh_prims[m])
-            if arrays is None:
+        for m in sorted(arrays):
+            if arrays[m] is None:
                 continue
-            pos, tri = arrays
+            pos, tri = arrays[m]
             prim = {"attributes": {"POSITION": add(pos.astype("<f4"), 5126, "VEC3")},
                     "indices": add(tri.reshape(-1).astype("<u4"), 5125, "SCALAR"), "mode": 4}
             entry = {"primitives": [prim]}
@@ -681,7 +717,6 @@ class _Validator(_Checker):
         # The node tree is flattened here: each mesh node becomes a root with its world
         # matrix.  trimesh multiplies the matrices of a node's whole path with multi_dot,
         # whose chain-order search is cubic in the depth: a deep chain of nodes would hang it.
-        visits = self.world_matrices(roots)
         nodes = [{"name": n["name"]} if isinstance(n.get("name"), str) else {} for n in self.nodes]
         scene_roots = []
         for i, world in visits:
@@ -701,9 +736,36 @@ class _Validator(_Checker):
         return _GLB_MAGIC + struct.pack("<II", 2, 12 + len(body)) + body
 
 
+def _translation_matrix(t) -> np.ndarray:
+    m = np.identity(4)
+    m[:3, 3] = np.asarray(t, dtype=np.float64)[:3]
+    return m
+
+
+_QUAT_EPS = np.finfo(np.float64).eps * 4.0
+
+
+def _quaternion_matrix(q) -> np.ndarray:
+    """4x4 rotation of the quaternion q = (w, x, y, z) of any length (the usual formula, with
+    q scaled by sqrt(2 / |q|^2) so that no division is left); identity below _QUAT_EPS.
+    Rounded the way trimesh's is, which these scenes were loaded with before: the same
+    world matrices to the bit."""
+    q = np.array(q, dtype=np.float64)
+    n = np.dot(q * q, np.ones(4))  # |q|^2 summed as trimesh sums it
+    if n < _QUAT_EPS:
+        return np.identity(4)
+    w, x, y, z = q * math.sqrt(2.0 / n)
+    m = np.identity(4)
+    m[0, :3] = 1.0 - y * y - z * z, x * y - z * w, x * z + y * w
+    m[1, :3] = x * y + z * w, 1.0 - x * x - z * z, y * z - x * w
+    m[2, :3] = x * z - y * w, y * z + x * w, 1.0 - x * x - y * y
+    return m
+
+
 def check_gltf(path) -> SafeGltf:
     """Validate a .gltf/.glb file (and the buffers it references) without trusting any of
-    it; returns its JSON and a clean geometry-only GLB.  Raises UserError."""
+    it; returns its JSON and its flattened geometry (and, on request, a clean geometry-only
+    GLB).  Raises UserError."""
     path = Path(path)
     ck = _Checker(path)
     data = _read_file(ck, path)

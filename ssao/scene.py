@@ -1,5 +1,6 @@
-"""Scenes: glTF 2.0 (.gltf/.glb), OBJ, PLY and STL through trimesh, flattened to world-space
-triangles, plus the file's first camera (parsed from the glTF JSON node hierarchy)."""
+"""Scenes: glTF 2.0 (.gltf/.glb, read by ssao.gltf_safety), OBJ, PLY and STL (through
+trimesh), flattened to world-space triangles, plus the file's first camera (parsed from the
+glTF JSON node hierarchy)."""
 from __future__ import annotations
 
 import math
@@ -173,12 +174,13 @@ def gltf_first_camera(doc: dict) -> Camera | None:
 def load_scene(name_or_path: str | Path) -> Scene:
     """Load a bundled scene by name or a file by path. Raises UserError on bad input.
 
-    glTF files are checked by `ssao.gltf_safety` before trimesh reads them (URIs stay in
-    the scene's folder, sizes are checked against the real bytes before allocation...),
-    and trimesh then reads only the clean geometry-only GLB that the check returns.  OBJ,
-    PLY and STL files are read from memory with no resolver, so their references to
-    other files (OBJ mtllib, textures) are never followed.  Zero-area triangles are
-    dropped (they draw nothing and have no normal)."""
+    glTF files are read by `ssao.gltf_safety`, which checks everything before it allocates
+    (URIs stay in the scene's folder, sizes are checked against the real bytes...) and
+    flattens the node tree itself: the same scene trimesh gives for the clean GLB the check
+    can also write (tests/test_scene_files.py compares the two), without importing trimesh.
+    OBJ, PLY and STL files go through trimesh, read from memory with no resolver, so their
+    references to other files (OBJ mtllib, textures) are never followed.  Zero-area
+    triangles are dropped (they draw nothing and have no normal)."""
     import io
 
     path = resolve_scene_path(str(name_or_path))
@@ -187,23 +189,13 @@ def load_scene(name_or_path: str | Path) -> Scene:
     if ext in (".gltf", ".glb"):
         from .gltf_safety import check_gltf
 
-        safe = check_gltf(path)
         with _quiet():  # a huge but finite transform may overflow: an error, not a warning
+            safe = check_gltf(path)
             camera = gltf_first_camera(safe.doc)
-        source, file_type = io.BytesIO(safe.glb), "glb"
+            meshes, dropped = _finish(safe.meshes)
     else:
-        source, file_type = io.BytesIO(_read_limited(path)), ext[1:]
-    with _quiet():
-        try:
-            import trimesh
-
-            loaded = trimesh.load(source, file_type=file_type, force="scene", process=False)
-        except UserError:
-            raise
-        except Exception as exc:  # trimesh raises anything from KeyError to MemoryError
-            msg = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
-            raise UserError(f"cannot read scene {path.name}: {msg}") from None
-        meshes, dropped = _flatten(loaded)
+        with _quiet():
+            meshes, dropped = _flatten(_trimesh_load(io.BytesIO(_read_limited(path)), ext[1:], path))
     if not meshes:
         why = f" (all {dropped} triangles are degenerate)" if dropped else ""
         raise UserError(f"scene {path.name} has no triangles to render{why}")
@@ -263,10 +255,23 @@ def drop_degenerate(pos: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return idx if keep.all() else np.ascontiguousarray(idx[keep])
 
 
+def _trimesh_load(source, file_type: str, path: Path):
+    """trimesh.load of a file in memory as a scene; any failure is a UserError."""
+    try:
+        import trimesh
+
+        return trimesh.load(source, file_type=file_type, force="scene", process=False)
+    except UserError:
+        raise
+    except Exception as exc:  # trimesh raises anything from KeyError to MemoryError
+        msg = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        raise UserError(f"cannot read scene {path.name}: {msg}") from None
+
+
 def _flatten(loaded) -> tuple[list, int]:
-    """World-space (name, positions, triangles) per mesh node; and how many degenerate
-    triangles were dropped."""
-    meshes, dropped = [], 0
+    """World-space (name, positions, triangles) per mesh node of a trimesh scene; and how
+    many degenerate triangles were dropped."""
+    nodes = []
     for node_name in loaded.graph.nodes_geometry:
         transform, geom_name = loaded.graph[node_name]
         geom = loaded.geometry.get(geom_name)
@@ -278,10 +283,19 @@ def _flatten(loaded) -> tuple[list, int]:
         faces = np.asarray(geom.faces)
         if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and int(faces.min()) < 0):
             raise UserError(f"mesh {str(geom_name)[:60]!r} has malformed faces")
-        idx = np.ascontiguousarray(faces, dtype=np.uint32)
-        _check_mesh(str(geom_name), pos, idx)
+        nodes.append((str(node_name), pos, np.ascontiguousarray(faces, dtype=np.uint32), str(geom_name)))
+    return _finish(nodes)
+
+
+def _finish(nodes) -> tuple[list, int]:
+    """(name, positions, triangles) per mesh node, checked (coordinate range; errors name the
+    mesh, the last item of each entry) and without degenerate triangles, and how many
+    triangles were dropped; meshes left with none are dropped too."""
+    meshes, dropped = [], 0
+    for name, pos, idx, mesh_name in nodes:
+        _check_mesh(mesh_name, pos, idx)
         kept = drop_degenerate(pos, idx)
         dropped += len(idx) - len(kept)
         if len(kept):
-            meshes.append((str(node_name), pos, kept))
+            meshes.append((name, pos, kept))
     return meshes, dropped

@@ -40,6 +40,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from conftest import assert_gltf_reads_as_trimesh_reads_it
 from ssao.errors import UserError
 
 HERE = Path(__file__).resolve().parent
@@ -461,6 +462,8 @@ def load_case(case: Case):
             assert outcome.strip(), "error message must not be empty"
             if scene is not None:
                 check_scene(scene)
+                # The flattening load_scene does itself equals trimesh's of the clean GLB.
+                assert_gltf_reads_as_trimesh_reads_it(path, scene.meshes)
             # files that exist and lie outside the allowed folders (a failed open reads nothing;
             # the import system also "opens" placeholder sys.path entries)
             outside = [p for p in _Opens.paths if os.path.isfile(p) and not _package_metadata(p)

@@ -308,3 +308,38 @@ def test_look_at_points_minus_z_at_target(eye, target):
     np.testing.assert_allclose(r @ [0, 0, -1], forward, atol=1e-9)
     assert (r @ [1, 0, 0])[1] == pytest.approx(0, abs=1e-9)  # no roll
     assert (r @ [0, 1, 0])[1] > 0
+
+
+# --- reading glTF without trimesh ------------------------------------------------------
+
+GLTF_FILES = sorted(SCENES_DIR.glob("*.glb")) + sorted(
+    p for p in (Path(__file__).resolve().parent / "fuzz_corpus").glob("*.gl*"))
+
+
+@pytest.mark.parametrize("path", GLTF_FILES, ids=lambda p: p.name)
+def test_gltf_reader_gives_the_scene_trimesh_gives(path):
+    from conftest import assert_gltf_reads_as_trimesh_reads_it
+    from ssao.scene import load_scene
+
+    assert_gltf_reads_as_trimesh_reads_it(path, load_scene(path).meshes)
+
+
+def test_loading_a_gltf_scene_imports_no_trimesh():
+    code = ("import sys; from ssao.scene import load_scene; load_scene('nave'); "
+            "print(sorted(m for m in ('trimesh', 'scipy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_quaternion_matrix_is_trimeshs_to_the_bit():
+    from trimesh import transformations as tf
+
+    from ssao.gltf_safety import _quaternion_matrix
+
+    rng = np.random.default_rng(5)
+    qs = [rng.normal(size=4) * 10.0 ** rng.uniform(-8, 8) for _ in range(2000)]
+    qs += [np.zeros(4), np.array([1.0, 0, 0, 0]), np.array([0.5, 0.5, 0.5, 0.5]), np.array([1e-9, 0, 0, 0]),
+           np.array([np.nan, 0, 0, 1.0]), np.array([np.inf, 0, 0, 1.0]), np.array([1e300, 1e300, 0, 0])]
+    with np.errstate(all="ignore"):
+        for q in qs:
+            assert _quaternion_matrix(q).tobytes() == tf.quaternion_matrix(q).tobytes(), q
