@@ -79,7 +79,8 @@ class SafeGltf:
     """A checked glTF file: its JSON document and its flattened geometry."""
 
     doc: dict
-    meshes: list        # (node name, world-space float32 positions (N,3), uint32 triangles (M,3), mesh name) per mesh node
+    meshes: list        # per mesh node: (node name, world-space float32 positions (N,3),
+                        # uint32 triangles (M,3), mesh name)
     vertices: int       # in the flattened scene, instances counted
     triangles: int
     _make_glb: Callable[[], bytes] = field(default=None, repr=False)
@@ -612,12 +613,11 @@ class _Validator(_Checker):
         out = []
         for i, world in visits:
             node = self.nodes[i]
-            a = arrays.get(node.get("mesh"))
-            if a is None:
+            m = node.get("mesh")
+            if arrays.get(m) is None:
                 continue
-            pos, tri = a
+            pos, tri = arrays[m]
             world_pos = pos.astype(np.float64) @ world[:3, :3].T + world[:3, 3]
-            m = node["mesh"]
             mesh_name = self.meshes[m].get("name")
             mesh_name = mesh_name if isinstance(mesh_name, str) and mesh_name else f"mesh_{m}"
             name = node["name"] if isinstance(node.get("name"), str) and node["name"] else mesh_name

@@ -77,7 +77,7 @@ class Renderer:
         self._target_key = None
         self._mesh = None
         self._mesh_key = None
-        self._order_view = self._order = None  # the view the index buffer is ordered for
+        self._order_view = None  # the view the index buffer is ordered for
         self.ao_stage = AOStage(self.ctx, self.lib)
         self._queries: dict = {}
 
@@ -156,28 +156,22 @@ class Renderer:
             old = self._mesh
             order = old[4] if old is not None and old[3] is scene else None
             self._release_mesh()
-            positions, indices, base = [], [], 0
-            for _, pos, idx in scene.meshes:
-                positions.append(pos)
-                indices.append(idx.astype(np.uint32) + base)
-                base += len(pos)
-            if not base or not sum(len(i) for i in indices):
+            if not sum(len(idx) for _, _, idx in scene.meshes):
                 raise UserError(f"scene {scene.name + ' ' if scene.name else ''}has no triangles to render")
-            pos = np.concatenate(positions).astype("f4")
+            pos = np.concatenate([p for _, p, _ in scene.meshes]).astype("f4")
             if order is None:
-                order = scene3d_pass.DrawOrder(pos, np.concatenate(indices))
+                starts = np.cumsum([0] + [len(p) for _, p, _ in scene.meshes[:-1]])
+                order = scene3d_pass.DrawOrder(pos, np.concatenate(
+                    [idx.astype(np.uint32) + np.uint32(b) for (_, _, idx), b in zip(scene.meshes, starts)]))
             vbo = self.ctx.buffer(pos.tobytes())
             ibo = self.ctx.buffer(reserve=4 * 3 * len(order.triangles))
             vao = self.ctx.vertex_array(prog, [(vbo, "3f", "in_position")], index_buffer=ibo, index_element_size=4)
             self._mesh, self._mesh_key = (vao, vbo, ibo, scene, order), key
-            self._order_view, self._order = None, None
         vao, _, ibo, _, order = self._mesh
         view_key = np.asarray(view, dtype=np.float64).tobytes()
         if view_key != self._order_view:  # the index order is a function of the view alone
-            idx = order.indices(view)
-            if self._order is None or not np.array_equal(idx, self._order):
-                ibo.write(idx.tobytes())
-            self._order_view, self._order = view_key, idx
+            ibo.write(order.indices(view).tobytes())
+            self._order_view = view_key
         return self._mesh
 
     def _release_mesh(self):
@@ -185,7 +179,7 @@ class Renderer:
             for obj in self._mesh[:3]:
                 obj.release()
         self._mesh, self._mesh_key = None, None
-        self._order_view = self._order = None
+        self._order_view = None
 
     def _timed(self, name, timings, fn):
         q = self._queries.get(name)

@@ -1,7 +1,8 @@
 // The HBAO sampling pattern: which depth texels one AO pixel reads (hbao_math.md: Step size,
 // Per-pixel random rotation). Shared by hbao.frag and fetchlimit.frag, so the fetch-limit
 // kernel reads exactly the texels, in the same order and with the same loop bounds (no
-// direction for a pixel without samples), that the AO pass reads. Needs common/view.glsl. Compile-time: NUM_DIRECTIONS, NUM_STEPS, JITTER_TILE.
+// direction for a pixel without samples), that the AO pass reads. Needs common/view.glsl.
+// Compile-time: NUM_DIRECTIONS, NUM_STEPS, JITTER_TILE.
 uniform sampler2D u_depth;       // full-res linear eye depth, R32F
 uniform sampler2D u_jitter;      // JITTER_TILE^2 texels of (cos a, sin a, j, unused)
 uniform int u_ao_scale;          // full-res pixels per AO pixel (1 full res, 2 half res)
