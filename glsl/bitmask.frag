@@ -1,11 +1,12 @@
 #version 450 core
 // Visibility-bitmask AO (Therrien, Levesque & Gilet 2023, "Screen Space Indirect Lighting with
 // Visibility Bitmask"); formulas in shared/design/gtao_bitmask_math.md. Each slice's half
-// circle of directions about the projected normal is split into 32 sectors of equal angle, one
-// bit each. A sample occludes the sectors between the angles of its front (the depth buffer's
-// point) and its back (a thickness behind it along the view axis), so a thin occluder shades only
-// what it really hides and occluders behind it still count. The clear sectors are weighted by
-// their exact cosine-weighted measure, so an open plane gives 1 and an infinite thickness gives
+// circle of directions about the projected normal is split into 32 sectors, one bit each (by
+// the diamond angle, SliceFrame below: no arc cosine or square root a sample). A sample
+// occludes the sectors between the directions of its front (the depth buffer's point) and its
+// back (a thickness behind it along the view axis), so a thin occluder shades only what it
+// really hides and occluders behind it still count. The clear sectors are weighted by their
+// exact cosine-weighted measure, so an open plane gives 1 and an infinite thickness gives
 // gtao's arcs (to the sector quantization).
 // Compile-time: NUM_DIRECTIONS (2 x slices, as gtao.frag), NUM_STEPS (per side), JITTER_TILE,
 // ORTHO, BENT_NORMALS, ADAPTIVE_THICKNESS (u_depth is then glsl/thickness.frag's depth, with
@@ -30,90 +31,190 @@ layout(location = 1) out vec4 o_bent;  // GL eye-space unit bent normal (+z towa
 
 const float SECTORS = 32.0;
 
-// Sector index (0..32) of an angle theta in the slice: 0 at gamma - pi/2, 32 at gamma + pi/2.
-float sector_of(Slice sl, float theta) {
-    return clamp(round((theta - sl.gamma + HALF_PI) * (SECTORS / SLICE_PI)), 0.0, SECTORS);
-}
-
-// acos to within 0.009 rad, a tenth of a sector (the polynomial XeGTAO uses), cheaper than
-// the built-in on llvmpipe.
-float fast_acos(float x) {
-    float ax = abs(x);
-    float r = (-0.156583 * ax + HALF_PI) * sqrt(1.0 - ax);
-    return x >= 0.0 ? r : SLICE_PI - r;
-}
-
-// Bits [a, b) of a 32-bit mask.
-uint sector_range(float a, float b) {
-    uint lo = uint(min(a, b)), hi = uint(max(a, b));
-    return hi > lo ? (0xFFFFFFFFu >> (32u - (hi - lo))) << lo : 0u;
-}
-
-// The sectors [a, b) of the interval from front depth zf to back depth zb at texel position
-// xy (ray_xy of the texel), if the front lies within R above P's tangent plane.
-uint interval_bits(vec3 P, vec3 N, vec3 V, Slice sl, vec2 xy, float side, float zf, float zb, float radius2) {
+// The slice in its own plane: u along e_lo, the hemisphere's low edge (the direction at angle
+// gamma - pi/2 from V), and v along the projected normal (gamma), both relative to P. A
+// direction above P's tangent line (v >= 0) at angle phi = atan2(v, u) in [0, pi] from e_lo is
+// given by its diamond angle p = u / (|u| + v) in [-1, 1] (monotonic in phi, no square root or
+// arc cosine), and sector k is p in [1 - (k + 1) / 16, 1 - k / 16]: 32 sectors between 1/16
+// and 1/8 rad wide (uniform angles would be pi/32), with their boundary angles in a table.
+// Per texel q the point at depth z is z (ray(q) . e) - P . e, and ray(q) . e is two fmas of q
+// with the slice's coefficients: no eye position per sample.
+struct SliceFrame {
+    vec3 ku, kv;  // ray(q) . e_lo and ray(q) . n as fma(q.x, k.x, fma(q.y, k.y, k.z)) (without the z term, ortho)
+    vec3 kw;      // ray(q) . axis, the slice plane's normal: the distance off the plane, for |D|
+    vec2 p0;      // (P . e_lo, P . n), computed as the samples' points are (frame_point)
+    float w0;     // P . axis
+    float shear;  // (N . axis) / |n_p|: v = D . n_p / |n_p| + shear w, for |D|
+    float tiny;   // 1e-6 z in v's units: P's own texel, (u, v) = (0, 0) but for rounding, never occludes
 #if ORTHO
-    vec3 D = vec3(xy, zf) - P, Db = vec3(xy, zb) - P;
-#else
-    vec3 D = vec3(xy * zf, zf) - P, Db = vec3(xy * zb, zb) - P;
+    vec2 kz;      // e_lo.z, n.z: the depth's term (orthographic: the point is (ray xy, z))
+    float wz;     // axis.z
 #endif
-    float r2 = dot(D, D);
-    float inv = inversesqrt(max(r2, 1e-30));
-    bool inside = zf > 0.0 && r2 < radius2 && dot(D, N) * inv > TANGENT_EPS;
-    if (!inside) return 0u;  // (a branch: llvmpipe skips the rest where a whole block is out)
-    float cf = dot(D, V) * inv;
-    float cb = dot(Db, V) * inversesqrt(max(dot(Db, Db), 1e-30));
-    float a = sector_of(sl, side * fast_acos(clamp(cf, -1.0, 1.0)));
-    float b = sector_of(sl, side * fast_acos(clamp(cb, -1.0, 1.0)));
-    return sector_range(a, b);
+};
+
+SliceFrame slice_frame(Slice sl, vec3 V, vec3 N, Pattern pt, vec4 ray_k) {
+    vec3 e = sl.sin_g * V - sl.cos_g * sl.t;   // angle gamma - pi/2 from V
+    // v = D . N / |n_p|: in the slice plane that is D . n, the projected normal's direction,
+    // and it is 0 on all of P's tangent plane, so a texel snapped off the slice plane onto
+    // P's own plane stays open.
+    vec3 n = N / max(sl.np_len, 1e-6);
+    SliceFrame f;
+#if ORTHO
+    f.ku = vec3(ray_k.xy * e.xy, dot(ray_k.zw, e.xy));
+    f.kv = vec3(ray_k.xy * n.xy, dot(ray_k.zw, n.xy));
+    f.kz = vec2(e.z, n.z);
+    f.kw = vec3(ray_k.xy * sl.axis.xy, dot(ray_k.zw, sl.axis.xy));
+    f.wz = sl.axis.z;
+#else
+    f.ku = vec3(ray_k.xy * e.xy, dot(ray_k.zw, e.xy) + e.z);
+    f.kv = vec3(ray_k.xy * n.xy, dot(ray_k.zw, n.xy) + n.z);
+    f.kw = vec3(ray_k.xy * sl.axis.xy, dot(ray_k.zw, sl.axis.xy) + sl.axis.z);
+#endif
+    // P by the samples' own formula (frame_ray, frame_point), so that P's own texel comes out
+    // at (0, 0) to the rounding of one fma: no test for it per sample.
+    vec2 a = vec2(fma(float(pt.p.x), f.ku.x, fma(float(pt.p.y), f.ku.y, f.ku.z)),
+                  fma(float(pt.p.x), f.kv.x, fma(float(pt.p.y), f.kv.y, f.kv.z)));
+    float aw = fma(float(pt.p.x), f.kw.x, fma(float(pt.p.y), f.kw.y, f.kw.z));
+#if ORTHO
+    f.p0 = fma(vec2(pt.z), f.kz, a);
+    f.w0 = fma(pt.z, f.wz, aw);
+#else
+    f.p0 = pt.z * a;
+    f.w0 = pt.z * aw;
+#endif
+    f.tiny = 1e-6 * pt.z / max(sl.np_len, 1e-6);
+    f.shear = dot(n, sl.axis);
+    return f;
+}
+
+// (ray(q) . e_lo, ray(q) . n) of texel position fq.
+vec2 frame_ray(SliceFrame f, vec2 fq) {
+    return vec2(fma(fq.x, f.ku.x, fma(fq.y, f.ku.y, f.ku.z)), fma(fq.x, f.kv.x, fma(fq.y, f.kv.y, f.kv.z)));
+}
+
+// (u, v) of the texel's point at depth z, relative to P.
+vec2 frame_point(SliceFrame f, vec2 a, float z) {
+#if ORTHO
+    return fma(vec2(z), f.kz, a) - f.p0;
+#else
+    return fma(vec2(z), a, -f.p0);
+#endif
+}
+
+// |D|^2 of the point (u, v) = f at depth z, aw = ray(q) . axis: its distance w off the slice
+// plane, and its component along the projected normal v - shear w.
+float frame_r2(SliceFrame fr, vec2 f, float aw, float z) {
+#if ORTHO
+    float w = fma(z, fr.wz, aw) - fr.w0;
+#else
+    float w = fma(z, aw, -fr.w0);
+#endif
+    float vn = fma(-fr.shear, w, f.y);
+    return fma(w, w, fma(f.x, f.x, vn * vn));
+}
+
+// Bits [a, b) of a 32-bit mask (either order). Signed integers: llvmpipe has no vector
+// float-to-unsigned conversion and emulates it.
+uint sector_range(int a, int b) {
+    int lo = min(a, b), hi = max(a, b);
+    return hi > lo ? (0xFFFFFFFFu >> uint(32 - (hi - lo))) << uint(lo) : 0u;
+}
+
+// The sector boundary (0..32) nearest the diamond angle u / d (d = |u| + v): truncation of a
+// non-negative value plus one half, so no separate rounding.
+int sector_of(float u, float d) {
+    return int(fma(-SECTORS / 2.0, u / d, SECTORS / 2.0 + 0.5));
+}
+
+// The sectors of the interval from the front (u, v) = f to the back b of a sample, if the
+// front lies within R (r2: its squared distance) above P's tangent plane (v > 0, with the
+// margin TANGENT_EPS). A back under the tangent plane counts as the hemisphere's edge on the
+// sample's side (`side_end`: sector 32 for the + side, 0 for the - side), as the angle from V
+// is clamped to the hemisphere in gtao_bitmask_math.md.
+uint interval_bits(SliceFrame fr, vec2 f, vec2 b, float r2, float radius2, int side_end) {
+    float df = abs(f.x) + f.y;
+    bool inside = r2 < radius2 && f.y > fma(TANGENT_EPS, df, fr.tiny);
+    int sb = b.y < 0.0 ? side_end : sector_of(b.x, abs(b.x) + b.y + 1e-30);
+    return inside ? sector_range(sector_of(f.x, df), sb) : 0u;
+}
+
+// The sectors that sample texel fq (q as an integer) occludes, marched on the side whose edge
+// is sector `side_end`.
+uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, float thickness, float radius2) {
+    float zs = pattern_fetch(q);
+#if ADAPTIVE_THICKNESS
+    // The slab factor 1 + 9 (level / 31)^2 from the depth's low mantissa bits
+    // (glsl/thickness.frag): two fmas, where 10^(level / 31) cost the pass 10 %.
+    float lv = float(floatBitsToInt(zs) & 31);
+    float thick = fma(lv * lv, thickness * (9.0 / 961.0), thickness);
+#else
+    float thick = thickness;
+#endif
+    vec2 a = frame_ray(fr, fq);
+    vec2 f = frame_point(fr, a, zs);
+    float aw = fma(fq.x, fr.kw.x, fma(fq.y, fr.kw.y, fr.kw.z));
+    float r2 = frame_r2(fr, f, aw, zs);
+    uint bits = 0u;
+#if DUAL_LAYER
+    // Layer 2 a back face: the occluder's own back, where it lies deeper than the
+    // thickness (a back nearer than that leaves gaps between the samples' intervals on
+    // thin slabs and walls, which measures worse: QUALITY.md). A front face: layer 1 is a
+    // sheet (the thickness), and the hidden occluder that layer 2 starts adds an interval
+    // of its own (the thickness deep). None: an open surface, the thickness.
+    float z2 = texelFetch(u_depth2, q, 0).r;
+    float zb = max(-z2, zs + thick);
+    vec2 f2 = frame_point(fr, a, z2);
+    uint b2 = interval_bits(fr, f2, frame_point(fr, a, z2 + thickness), frame_r2(fr, f2, aw, z2), radius2, side_end);
+    bits = z2 > 0.0 ? b2 : 0u;
+#else
+    float zb = zs + thick;
+#endif
+    // Background, P's own texel, fronts beyond R and fronts on or under P's tangent plane
+    // never occlude (the back lies deeper still). The thickness prepass stores background as
+    // -inf, whose point is at infinity (or NaN): out of R with no test of its own.
+    uint b1 = interval_bits(fr, f, frame_point(fr, a, zb), r2, radius2, side_end);
+#if ADAPTIVE_THICKNESS
+    return bits | b1;
+#else
+    return bits | (zs > 0.0 ? b1 : 0u);
+#endif
 }
 
 // Marches one side of a slice (side +1 along dir, -1 against it) and ORs the sectors its
-// samples occlude into `bits`.
+// samples occlude into `bits`. (Both sides in one loop, sharing each step's distance, measured
+// no faster: BENCHMARKS.md.)
 // `thickness` and `radius2` come as arguments: uniforms read in the loop cost llvmpipe more.
-uint march_side(Pattern pt, vec3 P, vec3 N, vec3 V, vec4 ray_k, Slice sl, vec2 dir, float side, uint bits,
-                float thickness, float radius2) {
+uint march_side(Pattern pt, SliceFrame fr, vec2 dir, float side, uint bits, float thickness, float radius2) {
+    int side_end = side > 0.0 ? 32 : 0;  // a back under the tangent line: this side's edge
     March m = pattern_march(pt, side * dir);
     for (int s = 1; s <= NUM_STEPS; ++s) {
         if (s > pt.n) break;
         vec2 fq = pattern_texel_f(m, s);
         ivec2 q = ivec2(fq);
         if (pattern_outside(q)) break;
-        float zs = pattern_fetch(q);
-#if ADAPTIVE_THICKNESS
-        // The slab factor 1 + 9 (level / 31)^2 from the depth's low mantissa bits
-        // (glsl/thickness.frag): two fmas, where 10^(level / 31) cost the pass 10 %.
-        float lv = float(floatBitsToUint(zs) & 31u);
-        float thick = fma(lv * lv, thickness * (9.0 / 961.0), thickness);
-#else
-        float thick = thickness;
-#endif
-        vec2 xy = fq * ray_k.xy + ray_k.zw;
-#if DUAL_LAYER
-        // Layer 2 a back face: the occluder's own back, where it lies deeper than the
-        // thickness (a back nearer than that leaves gaps between the samples' intervals on
-        // thin slabs and walls, which measures worse: QUALITY.md). A front face: layer 1 is a
-        // sheet (the thickness), and the hidden occluder that layer 2 starts adds an interval
-        // of its own (the thickness deep). None: an open surface, the thickness.
-        float z2 = texelFetch(u_depth2, q, 0).r;
-        float zb = max(-z2, zs + thick);
-        if (z2 > 0.0 && q != pt.p)
-            bits |= interval_bits(P, N, V, sl, xy, side, z2, z2 + thickness, radius2);
-#else
-        float zb = zs + thick;
-#endif
-        // Background (depth 0), P's own texel, fronts beyond R and fronts on or under P's
-        // tangent plane never occlude (the back lies deeper still).
-        bits |= q != pt.p ? interval_bits(P, N, V, sl, xy, side, zs, zb, radius2) : 0u;
+        bits |= sample_bits(pt, fr, fq, q, side_end, thickness, radius2);
     }
     return bits;
 }
 
-// The angle of sector boundary k.
-float sector_angle(Slice sl, int k) {
-    return sl.gamma - HALF_PI + float(k) * (SLICE_PI / SECTORS);
+// The sectors a slice's samples occlude, both sides.
+uint march_slice(Pattern pt, SliceFrame fr, vec2 dir, float thickness, float radius2) {
+    return march_side(pt, fr, dir, -1.0, march_side(pt, fr, dir, 1.0, 0u, thickness, radius2), thickness, radius2);
 }
 
+// The sectors' boundaries: phi_k = atan2(1 - |p_k|, p_k) for p_k = 1 - k / 16 (the direction
+// (u, v) = (p_k, 1 - |p_k|)), and cos, sin of 2 phi_k.
+const float SECTOR_PHI[33] = float[33](0.000000000, 0.066568164, 0.141897055, 0.226798848, 0.321750554, 0.426627493, 0.540419500, 0.661043169, 0.785398163, 0.909753158, 1.030376827, 1.144168834, 1.249045772, 1.343997479, 1.428899272, 1.504228163, 1.570796327, 1.637364491, 1.712693381, 1.797595175, 1.892546881, 1.997423820, 2.111215827, 2.231839496, 2.356194490, 2.480549485, 2.601173153, 2.714965160, 2.819842099, 2.914793806, 2.999695599, 3.075024490, 3.141592654);
+const float SECTOR_COS2[33] = float[33](1.000000000, 0.991150442, 0.960000000, 0.898876404, 0.800000000, 0.657534247, 0.470588235, 0.246153846, 0.000000000, -0.246153846, -0.470588235, -0.657534247, -0.800000000, -0.898876404, -0.960000000, -0.991150442, -1.000000000, -0.991150442, -0.960000000, -0.898876404, -0.800000000, -0.657534247, -0.470588235, -0.246153846, -0.000000000, 0.246153846, 0.470588235, 0.657534247, 0.800000000, 0.898876404, 0.960000000, 0.991150442, 1.000000000);
+const float SECTOR_SIN2[33] = float[33](0.000000000, 0.132743363, 0.280000000, 0.438202247, 0.600000000, 0.753424658, 0.882352941, 0.969230769, 1.000000000, 0.969230769, 0.882352941, 0.753424658, 0.600000000, 0.438202247, 0.280000000, 0.132743363, 0.000000000, -0.132743363, -0.280000000, -0.438202247, -0.600000000, -0.753424658, -0.882352941, -0.969230769, -1.000000000, -0.969230769, -0.882352941, -0.753424658, -0.600000000, -0.438202247, -0.280000000, -0.132743363, -0.000000000);
+
+// The signed cumulative measure (slice_cumulative) at sector boundary k, theta = gamma - pi/2
+// + phi_k: cos(2 theta - gamma) = -cos(2 phi_k + gamma) from the table, no cosine call.
+float boundary_cumulative(Slice sl, int k, out float theta) {
+    theta = sl.gamma - HALF_PI + SECTOR_PHI[k];
+    float m = 0.25 * (sl.cos_g * (1.0 + SECTOR_COS2[k]) - SECTOR_SIN2[k] * sl.sin_g + 2.0 * theta * sl.sin_g);
+    return theta < 0.0 ? -m : m;
+}
 
 void main() {
     Pattern pt;
@@ -129,8 +230,8 @@ void main() {
     vec2 dir = pattern_first_direction(pt);
     for (int d = 0; d < pattern_directions(pt) / 2; ++d, dir = pattern_next_direction(dir)) {
         Slice sl = slice_setup(slice_direction(dir, ray_k), V, N);
-        uint bits = march_side(pt, P, N, V, ray_k, sl, dir, 1.0, 0u, thickness, radius2);
-        bits = march_side(pt, P, N, V, ray_k, sl, dir, -1.0, bits, thickness, radius2);
+        SliceFrame fr = slice_frame(sl, V, N, pt, ray_k);
+        uint bits = march_slice(pt, fr, dir, thickness, radius2);
         // The clear sectors, run by run: each run's exact cosine-weighted measure.
         uint clear = ~bits;
         float m = 0.0;
@@ -138,8 +239,8 @@ void main() {
             int a = findLSB(clear);
             uint rest = ~(clear >> a);  // its lowest set bit ends the run
             int b = rest == 0u ? 32 : a + findLSB(rest);
-            float ta = sector_angle(sl, a), tb = sector_angle(sl, b);
-            m += slice_cumulative(sl, tb) - slice_cumulative(sl, ta);
+            float ta, tb;
+            m += boundary_cumulative(sl, b, tb) - boundary_cumulative(sl, a, ta);
 #if BENT_NORMALS
             bent += slice_bent(sl, V, ta, tb);
 #endif

@@ -27,5 +27,7 @@ void main() {
 #endif
     float f = 1.0 / max(cos_a, MIN_COS_SLAB);
     uint level = uint(round(31.0 * sqrt((f - 1.0) / 9.0)));
-    o_depth = z > 0.0 ? uintBitsToFloat((floatBitsToUint(z) & ~31u) | level) : 0.0;
+    // Background as -inf: the march's point for it is at infinity (or NaN), never within R,
+    // and pattern_setup still sees no depth > 0 (the AO pass writes depth 0 for it).
+    o_depth = z > 0.0 ? uintBitsToFloat((floatBitsToUint(z) & ~31u) | level) : uintBitsToFloat(0xFF800000u);
 }

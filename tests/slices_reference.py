@@ -140,26 +140,41 @@ SECTORS = 32
 MIN_COS_SLAB = 0.1
 
 
-def fast_acos(x):
-    """The shader's acos (XeGTAO's polynomial), within 0.009 rad of arccos."""
-    r = (-0.156583 * np.abs(x) + math.pi / 2) * np.sqrt(1 - np.abs(x))
-    return np.where(x >= 0, r, math.pi - r)
+def slice_axes(buf: Buffers, t, np_len, gamma):
+    """The slice's own axes for the bitmask: e_lo, the hemisphere's low edge (angle gamma - pi/2
+    from V, in the slice plane), and N / |n_p|, which is the projected normal's unit direction
+    for a vector in the slice plane and is orthogonal to all of P's tangent plane."""
+    e_lo = np.sin(gamma)[..., None] * buf.V - np.cos(gamma)[..., None] * t
+    n_dir = buf.N / np.maximum(np_len, 1e-6)[..., None]
+    return e_lo, n_dir
+
+
+def boundary_angles():
+    """(33,) angle phi_k from e_lo of sector boundary k: sector k is the diamond angle
+    p = u / (|u| + v) in [1 - (k + 1) / 16, 1 - k / 16], so boundary k is the direction
+    (u, v) = (p_k, 1 - |p_k|) with p_k = 1 - k / 16."""
+    p = 1 - np.arange(SECTORS + 1) / (SECTORS / 2)
+    return np.arctan2(1 - np.abs(p), p)
 
 
 def sector_measures(gamma, quad=16):
-    """(..., 32): each sector's integral of cos(theta - gamma) |sin theta|, by midpoint quadrature."""
-    width = math.pi / SECTORS
-    k = np.arange(SECTORS)[:, None]
+    """(..., 32): each sector's integral of cos(theta - gamma) |sin theta| over its angles
+    theta = gamma - pi/2 + phi, by midpoint quadrature."""
+    phi = boundary_angles()
+    width = np.diff(phi)[:, None]
     u = (np.arange(quad)[None, :] + 0.5) / quad
-    offs = (k + u) * width - math.pi / 2  # (32, quad) angle offsets from gamma
+    offs = phi[:-1, None] + u * width - math.pi / 2  # (32, quad) angle offsets from gamma
     th = gamma[..., None, None] + offs
-    return (np.cos(th - gamma[..., None, None]) * np.abs(np.sin(th))).sum(-1) * (width / quad)
+    return (np.cos(th - gamma[..., None, None]) * np.abs(np.sin(th)) * (width / quad)).sum(-1)
 
 
 def bitmask(depth, normal_gl, proj, jitter, *, radius, slices, steps, thickness, adaptive=True, contrast=1.0,
             ortho=False, sample_power=1.0):
     """Visibility bitmask (Therrien et al. 2023) with the slab thickness of glsl/bitmask.frag:
-    AO, 1 = open, GL row order."""
+    AO, 1 = open, GL row order. A sample's front and back are placed in the slice by their
+    components along e_lo and N / |n_p| (slice_axes) and binned by their diamond angle
+    (boundary_angles); a back under P's tangent plane is the hemisphere's edge on the
+    sample's side."""
     buf = Buffers(depth, normal_gl, proj, jitter, radius=radius, steps=steps, ortho=ortho, sample_power=sample_power)
     visible = np.zeros_like(buf.z)
     open_ = np.zeros_like(buf.z)
@@ -172,6 +187,7 @@ def bitmask(depth, normal_gl, proj, jitter, *, radius, slices, steps, thickness,
     for k in range(slices):
         dirpx = buf.direction(k, 2 * slices)
         t, np_len, gamma = slice_frame(buf, dirpx)
+        e_lo, n_dir = slice_axes(buf, t, np_len, gamma)
         bits = np.zeros(buf.z.shape + (SECTORS,), dtype=bool)
         for side in (1.0, -1.0):
             for alive, qx, qy, S, zs in buf.samples(side * dirpx):
@@ -189,14 +205,17 @@ def bitmask(depth, normal_gl, proj, jitter, *, radius, slices, steps, thickness,
                 D = S - buf.P
                 Db = buf.view_pos(qx, qy, zs + thick) - buf.P
                 own = (qx == buf.xs) & (qy == buf.ys)
-                above = _dot(D, buf.N) > TANGENT_EPS * np.linalg.norm(D, axis=-1)
+                u, v = _dot(D, e_lo), _dot(D, n_dir)
+                above = v > TANGENT_EPS * (np.abs(u) + v)  # over P's tangent plane
                 inside = alive & (zs > 0) & ~own & above & (_dot(D, D) < radius * radius)
 
-                def sector_index(vec):
-                    theta = side * fast_acos(np.clip(_dot(_unit(vec), buf.V), -1, 1))
-                    return np.clip(np.round((theta - gamma + math.pi / 2) * SECTORS / math.pi), 0, SECTORS)
+                def boundary(uu, vv):  # the boundary nearest the diamond angle
+                    p = uu / np.where(np.abs(uu) + vv > 0, np.abs(uu) + vv, 1)
+                    return np.floor((SECTORS / 2) * (1 - p) + 0.5)
 
-                bits = mark(bits, sector_index(D), sector_index(Db), inside)
+                ub, vb = _dot(Db, e_lo), _dot(Db, n_dir)
+                back = np.where(vb < 0, SECTORS if side > 0 else 0, boundary(ub, np.maximum(vb, 0)))
+                bits = mark(bits, boundary(u, v), back, inside)
         visible += np_len * np.sum(np.where(bits, 0.0, sector_measures(gamma)), -1)
         open_ += np_len * arc_measure(gamma - math.pi / 2, gamma + math.pi / 2, gamma)
     ao = np.where(open_ > 0, visible / np.where(open_ > 0, open_, 1), 1.0)

@@ -176,8 +176,10 @@ def test_glsl_agrees_with_numpy_restatement(renderer, technique, over, name):
                           sample_power=s.ao.power)
     diff = np.abs(ref[::-1] - f.ao_raw)
     assert f.ao_raw.min() < 0.7  # the comparison covers real occlusion
-    # gtao: float rounding; bitmask: a sample's end sector can round the other way
-    assert np.percentile(diff, 99) < 1e-3 and diff.mean() < 2e-4 and diff.max() < 0.05, \
+    # gtao: float rounding; bitmask: a sample's end sector can round the other way, and one
+    # sector is at most 8 % of a slice's open measure (slices_reference.sector_measures),
+    # about 0.05 of a two-slice pixel's AO at contrast 1.3
+    assert np.percentile(diff, 99) < 1e-3 and diff.mean() < 2e-4 and diff.max() < 0.06, \
         (diff.max(), np.percentile(diff, 99), diff.mean())
 
 

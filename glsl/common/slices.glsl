@@ -15,6 +15,7 @@ const float SLICE_PI = 3.14159265358979;
 
 struct Slice {
     vec3 t;         // unit in-slice direction toward the + side, orthogonal to V
+    vec3 axis;      // the slice plane's unit normal
     float np_len;   // |n_p|, the length of the normal projected into the slice
     float gamma;    // the projected normal's angle from V, > 0 toward the + side
     float cos_g;
@@ -30,6 +31,7 @@ vec3 slice_direction(vec2 dir, vec4 ray_k) {
 Slice slice_setup(vec3 d3, vec3 V, vec3 N) {
     Slice sl;
     vec3 axis = normalize(cross(d3, V));
+    sl.axis = axis;
     sl.t = cross(V, axis);
     vec3 np = N - axis * dot(N, axis);
     sl.np_len = length(np);
