@@ -15,7 +15,7 @@
 // Compile-time: KERNEL_RADIUS (taps on the grid blurred), MSAA_SAMPLES, AO_SHIFT (log2 of
 // output pixels per AO texel: 1 for the X pass of a half-res AO blurred at full res), AO_RES,
 // DETAIL, DETAIL_NORMALS (0: no normal texture, the centre's plane from the depth),
-// DETAIL_NORMAL_WEIGHT (the taps' normals weighted), TEXEL_SHIFT (log2 of full-res pixels per
+// DETAIL_NORMAL_WEIGHT (the taps' normals weighted), DETAIL_ORTHO, TEXEL_SHIFT (log2 of full-res pixels per
 // texel of u_ao: where each tap's AO was computed).
 uniform sampler2D u_ao;        // RG: AO, its depth (0 = background)
 uniform sampler2D u_depth;     // full-res linear depth (resolved); unused with AO_RES
@@ -53,22 +53,26 @@ ivec2 source_pixel(ivec2 a) { return min(a << TEXEL_SHIFT, u_full_size - 1); }
 
 // The blur of grid pixel p for a centre at full-res pixel pc, depth zc, normal Nc.
 float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec2 size, ivec2 ao_size) {
-    float k = u_sharpness / zc;
-    vec4 ray_k = ray_coefficients();
-    vec3 Pc = detail_pos(ray_k, pc, zc);
+    DetailPlane pl = detail_plane(ray_coefficients(), Nc, u_sharpness / zc, pc, zc);
+#if DETAIL_NORMAL_WEIGHT
+    vec3 nc = detail_gl(Nc);
+#endif
     float falloff = u_falloff;  // a local: uniforms read in a loop cost llvmpipe more
     float sum = 0.0, wsum = 0.0;
     ivec2 taps = tap_range(p, zc, size);
-    for (int r = taps.x; r <= taps.y; ++r) {
-        ivec2 a = min((p + u_direction * r) >> AO_SHIFT, ao_size - 1);
+    // Constant bounds, unrolled: the taps' fetch-to-weight chains overlap (13 % less than a
+    // per-pixel trip count here, BENCHMARKS.md); a tap outside tap_range reads a clamped texel
+    // and gets no weight.
+    for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
+        ivec2 a = clamp((p + u_direction * r) >> AO_SHIFT, ivec2(0), ao_size - 1);
         vec2 t = texelFetch(u_ao, a, 0).rg;
+        t.y = r >= taps.x && r <= taps.y ? t.y : 0.0;
         ivec2 q = source_pixel(a);
+        float x = detail_plane_x(pl, q, t.y);
+        float lw = -fma(x, x, float(r * r) * falloff);
 #if DETAIL_NORMAL_WEIGHT
-        vec3 Nq = detail_normal(u_normal, q);
-#else
-        vec3 Nq = Nc;
+        lw += detail_normal_log(nc, texelFetch(u_normal, q, 0).xyz);
 #endif
-        float lw = detail_log_weight(Pc, Nc, k, detail_pos(ray_k, q, t.y), Nq) - float(r * r) * falloff;
         float w = t.y > 0.0 ? exp2(lw) : 0.0;
         sum += w * t.x;
         wsum += w;

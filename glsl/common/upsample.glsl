@@ -46,18 +46,19 @@ float upsample_ao_detail(sampler2D ao_tex, sampler2D normal_tex, ivec2 p, float 
     vec2 f = vec2(p & 1) * 0.5;
     vec4 wb = vec4((1.0 - f.x) * f.y, f.x * f.y, f.x * (1.0 - f.y), (1.0 - f.x) * (1.0 - f.y));
     const ivec2 OFF[4] = ivec2[4](ivec2(0, 1), ivec2(1, 1), ivec2(1, 0), ivec2(0, 0));
-    vec4 ray_k = ray_coefficients();
-    vec3 P = detail_pos(ray_k, p, z);
-    float k = u_sharpness / z;
+    DetailPlane pl = detail_plane(ray_coefficients(), N, u_sharpness / z, p, z);
+#if DETAIL_NORMAL_WEIGHT
+    vec3 nc = detail_gl(N);
+#endif
     vec4 w;
     for (int i = 0; i < 4; ++i) {
         ivec2 q = min(min(c0 + OFF[i], size - 1) * 2, u_full_size - 1);  // clamped as the gather is
+        float x = detail_plane_x(pl, q, d[i]);
+        float lw = -x * x;
 #if DETAIL_NORMAL_WEIGHT
-        vec3 Nq = detail_normal(normal_tex, q);
-#else
-        vec3 Nq = N;
+        lw += detail_normal_log(nc, texelFetch(normal_tex, q, 0).xyz);
 #endif
-        w[i] = d[i] > 0.0 ? wb[i] * exp2(detail_log_weight(P, N, k, detail_pos(ray_k, q, d[i]), Nq)) : 0.0;
+        w[i] = d[i] > 0.0 ? wb[i] * exp2(lw) : 0.0;
     }
     return upsample_mean(a, mix(vec4(1e30), abs(d - z), greaterThan(d, vec4(0.0))), wb, w, z);
 }

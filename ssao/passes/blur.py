@@ -8,13 +8,14 @@ from .common import draw_fullscreen, fullscreen_spec
 
 
 def spec(blur, samples: int = 1, ao_shift: int = 0, ao_res: bool = False, grid_scale: int = 1,
-         detail_normals: bool = True):
+         detail_normals: bool = True, ortho: bool = False):
     detail = blur.mode == "detail"
     texel_shift = (int(grid_scale).bit_length() - 1) if ao_res else ao_shift
     return fullscreen_spec("blur.frag", KERNEL_RADIUS=constants.blur_kernel(blur, grid_scale)[0],
                            MSAA_SAMPLES=samples, AO_SHIFT=ao_shift, AO_RES=int(ao_res), DETAIL=int(detail),
                            DETAIL_NORMALS=int(detail and detail_normals), TEXEL_SHIFT=texel_shift if detail else 0,
-                           DETAIL_NORMAL_WEIGHT=int(detail and detail_normals and blur.normal_power > 0))
+                           DETAIL_NORMAL_WEIGHT=int(detail and detail_normals and blur.normal_power > 0),
+                           DETAIL_ORTHO=int(detail and ortho))
 
 
 def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges=None, ao_res=False, *,
@@ -39,4 +40,5 @@ def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges
             if per_sample:
                 textures["u_normal_ms"] = normal_ms
         uniforms.update(constants.view_uniforms(camera, *depth.size))
-    draw_fullscreen(lib, spec(blur, samples, shift, ao_res, grid, normal is not None), fbo, textures, uniforms)
+    draw_fullscreen(lib, spec(blur, samples, shift, ao_res, grid, normal is not None,
+                              blur.mode == "detail" and camera.is_ortho), fbo, textures, uniforms)

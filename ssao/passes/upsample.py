@@ -6,9 +6,10 @@ from .. import constants
 from .common import draw_fullscreen, fullscreen_spec
 
 
-def spec(detail: bool = False, detail_normals: bool = True, normal_weight: bool = True):
+def spec(detail: bool = False, detail_normals: bool = True, normal_weight: bool = True, ortho: bool = False):
     return fullscreen_spec("upsample.frag", DETAIL=int(detail), DETAIL_NORMALS=int(detail and detail_normals),
-                           DETAIL_NORMAL_WEIGHT=int(detail and detail_normals and normal_weight))
+                           DETAIL_NORMAL_WEIGHT=int(detail and detail_normals and normal_weight),
+                           DETAIL_ORTHO=int(detail and ortho))
 
 
 SPEC = spec()
@@ -24,4 +25,5 @@ def run(lib, fbo, ao_tex, depth, blur, normal=None, camera=None) -> None:
         if normal is not None:
             textures["u_normal"] = normal
         uniforms.update({**constants.view_uniforms(camera, *depth.size), **constants.detail_uniforms(blur)})
-    draw_fullscreen(lib, spec(detail, normal is not None, blur.normal_power > 0), fbo, textures, uniforms)
+    draw_fullscreen(lib, spec(detail, normal is not None, blur.normal_power > 0, detail and camera.is_ortho), fbo,
+                    textures, uniforms)
