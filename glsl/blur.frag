@@ -71,9 +71,17 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec2 size, ivec2 ao_siz
         float x = detail_plane_x(pl, q, t.y);
         float lw = -fma(x, x, float(r * r) * falloff);
 #if DETAIL_NORMAL_WEIGHT
+#ifdef DETAIL_POW2
+        float wn = detail_normal_weight(nc, texelFetch(u_normal, q, 0).xyz);
+#else
         lw += detail_normal_log(nc, texelFetch(u_normal, q, 0).xyz);
 #endif
+#endif
+#if DETAIL_NORMAL_WEIGHT && defined(DETAIL_POW2)
+        float w = t.y > 0.0 ? exp2(lw) * wn : 0.0;
+#else
         float w = t.y > 0.0 ? exp2(lw) : 0.0;
+#endif
         sum += w * t.x;
         wsum += w;
     }

@@ -204,6 +204,14 @@ def detail_uniforms(blur: BlurSettings) -> dict:
     return {"u_normal_power": float(blur.normal_power)}
 
 
+def detail_pow2(normal_power: float) -> int | None:
+    """DETAIL_POW2 of glsl/common/detail_weight.glsl: k where the normal power is 2^(k + 1)
+    (2 .. 128: the weight is then the squared cosine squared k times), else None (log2 and
+    exp2 of any power)."""
+    k = math.log2(normal_power) - 1 if normal_power >= 2 else -1.0
+    return int(k) if k.is_integer() and 0 <= k <= 6 else None
+
+
 def jitter_data(seed: int, directions: int, tile: int = JITTER_TILE) -> np.ndarray:
     """(tile, tile, 4) float32: (cos a, sin a, j, j2) with a = 2 pi u / directions and j, j2
     uniform in [0, 1). Seeded, so every render with the same seed is identical."""

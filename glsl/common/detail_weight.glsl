@@ -57,13 +57,25 @@ DetailPlane detail_plane(vec4 ray_k, vec3 Nc, float k, ivec2 pc, float zc) {
     return pl;
 }
 
-// log2 of the normal weight max(Nc . Nq, 1e-6)^u_normal_power of a tap whose normal texel is
-// n_gl (GL eye space, as stored: 8-bit, not unit), for the centre's unit normal nc_gl in GL
-// eye space: (power / 2) log2 of the squared cosine (Nc . n)^2 / (n . n), no square root.
+// The normal weight max(Nc . Nq, 1e-6)^u_normal_power of a tap whose normal texel is n_gl (GL
+// eye space, as stored: 8-bit, not unit), for the centre's unit normal nc_gl in GL eye space,
+// from the squared cosine (Nc . n)^2 / (n . n): no square root. With DETAIL_POW2 = k (the
+// power is 2^(k + 1): the default 32 is k = 4) the squared cosine squared k times, no log2 or
+// exp2 (a fifth of the blur's time); else as the log2 a caller adds to its own terms
+// (detail_normal_log) and one exp2.
+#ifdef DETAIL_POW2
+float detail_normal_weight(vec3 nc_gl, vec3 n_gl) {
+    float d = max(dot(nc_gl, n_gl), 0.0);
+    float c = d * d / dot(n_gl, n_gl);
+    for (int i = 0; i < DETAIL_POW2; ++i) c *= c;
+    return c;
+}
+#else
 float detail_normal_log(vec3 nc_gl, vec3 n_gl) {
     float d = max(dot(nc_gl, n_gl), 0.0);
     return (0.5 * u_normal_power) * log2(max(d * d / dot(n_gl, n_gl), 1e-12));
 }
+#endif
 
 // The centre's unit normal back in GL eye space (the z flip of to_pd_normal), for
 // detail_normal_log.

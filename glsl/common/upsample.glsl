@@ -56,9 +56,16 @@ float upsample_ao_detail(sampler2D ao_tex, sampler2D normal_tex, ivec2 p, float 
         float x = detail_plane_x(pl, q, d[i]);
         float lw = -x * x;
 #if DETAIL_NORMAL_WEIGHT
+#ifdef DETAIL_POW2
+        float wn = detail_normal_weight(nc, texelFetch(normal_tex, q, 0).xyz);
+#else
+        float wn = 1.0;
         lw += detail_normal_log(nc, texelFetch(normal_tex, q, 0).xyz);
 #endif
-        w[i] = d[i] > 0.0 ? wb[i] * exp2(lw) : 0.0;
+#else
+        float wn = 1.0;
+#endif
+        w[i] = d[i] > 0.0 ? wb[i] * exp2(lw) * wn : 0.0;
     }
     return upsample_mean(a, mix(vec4(1e30), abs(d - z), greaterThan(d, vec4(0.0))), wb, w, z);
 }

@@ -15,7 +15,13 @@ def spec(blur, samples: int = 1, ao_shift: int = 0, ao_res: bool = False, grid_s
                            MSAA_SAMPLES=samples, AO_SHIFT=ao_shift, AO_RES=int(ao_res), DETAIL=int(detail),
                            DETAIL_NORMALS=int(detail and detail_normals), TEXEL_SHIFT=texel_shift if detail else 0,
                            DETAIL_NORMAL_WEIGHT=int(detail and detail_normals and blur.normal_power > 0),
-                           DETAIL_ORTHO=int(detail and ortho))
+                           DETAIL_ORTHO=int(detail and ortho), **pow2_define(blur, detail))
+
+
+def pow2_define(blur, detail: bool) -> dict:
+    """DETAIL_POW2 where the detail weights take the normal power by squaring."""
+    k = constants.detail_pow2(blur.normal_power) if detail else None
+    return {} if k is None else {"DETAIL_POW2": k}
 
 
 def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges=None, ao_res=False, *,

@@ -3,12 +3,15 @@ edge pixels; with --blur-mode detail, by the detail weights of glsl/common/detai
 from __future__ import annotations
 
 from .. import constants
+from .blur import pow2_define
 from .common import draw_fullscreen, fullscreen_spec
 
 
-def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: bool = True, ortho: bool = False):
+def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: bool = True, ortho: bool = False,
+         pow2: dict | None = None):
     return fullscreen_spec("composite.frag", UPSAMPLE=int(upsample), MSAA_SAMPLES=samples, DETAIL=int(detail),
-                           DETAIL_NORMAL_WEIGHT=int(detail and normal_weight), DETAIL_ORTHO=int(detail and ortho))
+                           DETAIL_NORMAL_WEIGHT=int(detail and normal_weight), DETAIL_ORTHO=int(detail and ortho),
+                           **(pow2 or {}))
 
 
 def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, edges=None, *,
@@ -27,5 +30,5 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
         if per_sample:
             textures["u_normal_ms"] = normal_ms
         uniforms.update({**constants.view_uniforms(camera, *depth.size), **constants.detail_uniforms(blur)})
-    draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0, detail and camera.is_ortho), fbo,
-                    textures, uniforms)
+    draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0, detail and camera.is_ortho,
+                              pow2_define(blur, detail)), fbo, textures, uniforms)
