@@ -10,7 +10,8 @@
 // gtao's arcs (to the sector quantization).
 // Compile-time: NUM_DIRECTIONS (2 x slices, as gtao.frag), NUM_STEPS (per side), JITTER_TILE,
 // ORTHO, BENT_NORMALS, ADAPTIVE_THICKNESS (u_depth is then glsl/thickness.frag's depth, with
-// the slab factor in its low mantissa bits), DUAL_LAYER (a second depth layer, a depth peel,
+// the slab factor in its low mantissa bits; at the AO's resolution for a half-res AO, with
+// DEPTH_GRID), DUAL_LAYER (a second depth layer, a depth peel,
 // gives the backs and the hidden fronts: Bavoil & Sainz 2009).
 #include "common/view.glsl"
 #include "common/hbao_pattern.glsl"
@@ -142,6 +143,7 @@ uint interval_bits(SliceFrame fr, vec2 f, vec2 b, float r2, float radius2, int s
 // is sector `side_end`.
 uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, float thickness, float radius2) {
     float zs = pattern_fetch(q);
+    fq = pattern_position(fq);
 #if ADAPTIVE_THICKNESS
     // The slab factor 1 + 9 (level / 31)^2 from the depth's low mantissa bits
     // (glsl/thickness.frag): two fmas, where 10^(level / 31) cost the pass 10 %.
@@ -161,7 +163,7 @@ uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, floa
     // thin slabs and walls, which measures worse: QUALITY.md). A front face: layer 1 is a
     // sheet (the thickness), and the hidden occluder that layer 2 starts adds an interval
     // of its own (the thickness deep). None: an open surface, the thickness.
-    float z2 = texelFetch(u_depth2, q, 0).r;
+    float z2 = texelFetch(u_depth2, ivec2(fq), 0).r;  // full res
     float zb = max(-z2, zs + thick);
     vec2 f2 = frame_point(fr, a, z2);
     uint b2 = interval_bits(fr, f2, frame_point(fr, a, z2 + thickness), frame_r2(fr, f2, aw, z2), radius2, side_end);

@@ -6,18 +6,20 @@
 // level round(31 sqrt((f - 1) / 9)) (decoded as 1 + 9 (level / 31)^2: fine steps near 1,
 // where most surfaces are, and no exp2 in the march), so that the bitmask's march reads both with one R32F fetch a sample (a
 // second fetch, or an RG32F texture, costs llvmpipe a third more on the whole pass). The depth
-// moves by at most 2^-18 of itself; background stays exactly 0.
+// moves by at most 2^-18 of itself. Drawn at the AO's resolution (u_ao_scale 2: the half-res
+// march's depth grid, DEPTH_GRID of common/hbao_pattern.glsl), texel c is full-res pixel 2c.
 // Compile-time: ORTHO.
 #include "common/view.glsl"
 
 uniform sampler2D u_depth;
 uniform sampler2D u_normal;
+uniform int u_ao_scale;   // full-res pixels per texel drawn: 1, or 2 for a half-res AO's grid
 layout(location = 0) out float o_depth;
 
 const float MIN_COS_SLAB = 0.1;  // the adaptive thickness is at most 10 x the thickness
 
 void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
+    ivec2 p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
     float z = fetch_depth(u_depth, p);
     vec3 n = to_pd_normal(texelFetch(u_normal, p, 0).xyz);
 #if ORTHO

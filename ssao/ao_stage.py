@@ -60,7 +60,8 @@ class AOStage:
         self._jitter_key = None
 
     def _targets(self, size, aosize, blursize, edges: bool, full_copy: bool, bent: bool = False,
-                 slab: bool = False, normals: bool = False):
+                 slab=None, normals: bool = False):
+        """`slab`: None, or the size of the bitmask's thickness prepass target."""
         key = (size, aosize, blursize, edges, full_copy, bent, slab, normals)
         if key != self._key:
             self._release_targets()
@@ -76,8 +77,8 @@ class AOStage:
             for k in names:
                 t[k].repeat_x = t[k].repeat_y = False  # clamp to edge: the upsample gathers 2x2
                 t["fbo_" + k] = c.framebuffer([t[k]])
-            if slab:  # the bitmask's depth with its slab factor packed in, full res
-                t["slab"] = c.texture(size, 1, dtype="f4")
+            if slab:  # the bitmask's depth with its slab factor packed in (full res, or its grid)
+                t["slab"] = c.texture(slab, 1, dtype="f4")
                 t["slab"].filter = (0x2600, 0x2600)  # GL_NEAREST
                 t["fbo_slab"] = c.framebuffer([t["slab"]])
             if normals:  # reconstructed from depth (depth-only input), GL eye space
@@ -126,9 +127,11 @@ class AOStage:
             raise UserError(f"bent normals come from the slice engines ({', '.join(SLICE_TECHNIQUES)}), "
                             f"not {ao.technique}")
         slab = ao.technique == "bitmask" and settings.gtao.adaptive_thickness
+        grid = constants.depth_grid(ao.technique, ao, settings.gtao)  # the prepass at the AO's resolution
         rebuild = ao.technique in NORMAL_TECHNIQUES and not use_normals
         t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges,
-                          ao_res_blur and settings.blur.enabled and full_size_blur, bent_normals, slab, rebuild)
+                          ao_res_blur and settings.blur.enabled and full_size_blur, bent_normals,
+                          (aosize if grid else size) if slab else None, rebuild)
         if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
             timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
             normal, use_normals = t["normal"], True
@@ -150,7 +153,8 @@ class AOStage:
         elif ao.technique == "bitmask":
             march_depth = depth
             if slab:
-                timed("thickness", lambda: thickness_pass.run(lib, t["fbo_slab"], depth, normal, camera, size))
+                timed("thickness", lambda: thickness_pass.run(lib, t["fbo_slab"], depth, normal, camera, size,
+                                                                  2 if grid else 1))
                 march_depth = t["slab"]
             timed("bitmask", lambda: bitmask_pass.run(lib, ao_fbo, march_depth, normal, jitter, ao, settings.gtao,
                                                       radius, camera, size, bent_normals, layer2))

@@ -260,10 +260,12 @@ class KernelPair:
         if tech == "bitmask" and settings.gtao.adaptive_thickness:
             from .passes import thickness
 
-            self.march_depth = ctx.texture((w, h), 1, dtype="f4")
+            grid = constants.depth_grid(tech, settings.ao, settings.gtao)  # as AOStage
+            scale = 2 if grid else 1
+            self.march_depth = ctx.texture(constants.ao_size(w, h, grid), 1, dtype="f4")
             self.march_depth.filter = nearest
             fbo = ctx.framebuffer([self.march_depth])
-            thickness.run(self.lib, fbo, self.depth, self.normal, camera, self.size)
+            thickness.run(self.lib, fbo, self.depth, self.normal, camera, self.size, scale)
             self._own = [fbo, self.march_depth]
 
     def ao(self) -> None:

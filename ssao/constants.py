@@ -169,7 +169,18 @@ def bitmask_defines(ao: AOSettings, gtao: GTAOSettings, ortho: bool = False, ben
     return {"NUM_DIRECTIONS": pat.directions, "NUM_STEPS": pat.steps, "JITTER_TILE": JITTER_TILE,
             "ORTHO": 1 if ortho else 0, "BENT_NORMALS": 1 if bent_normals else 0,
             "ADAPTIVE_THICKNESS": 1 if gtao.adaptive_thickness else 0, "DUAL_LAYER": 1 if dual_layer else 0,
-            **sample_power_define(ao)}
+            **sample_power_define(ao), **depth_grid_define("bitmask", ao, gtao)}
+
+
+def depth_grid(technique: str, ao: AOSettings, gtao: GTAOSettings) -> bool:
+    """Whether the pass marches a depth at the AO's resolution (DEPTH_GRID of
+    glsl/common/hbao_pattern.glsl): the half-res bitmask with its thickness prepass, which
+    then draws that grid (a quarter of the pixels, and the march's reads closer together)."""
+    return technique == "bitmask" and ao.half_res and gtao.adaptive_thickness
+
+
+def depth_grid_define(technique: str, ao: AOSettings, gtao: GTAOSettings) -> dict:
+    return {"DEPTH_GRID": 1} if depth_grid(technique, ao, gtao) else {}
 
 
 def raymarch_uniforms(ao: AOSettings, radius: float, camera: Camera, width: int, height: int) -> dict:

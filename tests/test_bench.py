@@ -110,7 +110,8 @@ def _draw(renderer, pair, shader, s, **defines):
                     if shader == "hbao.frag" else constants.pattern_uniforms(s.ao, pair.radius, pair.camera, *s.size))
     elif shader == "fetchlimit.frag":
         pat = constants.slice_pattern(s.ao, s.gtao)
-        spec = fullscreen_spec(shader, **constants.hbao_defines(pat, s.hbao.__class__(quality="normal")), **defines)
+        spec = fullscreen_spec(shader, **constants.hbao_defines(pat, s.hbao.__class__(quality="normal")),
+                               **constants.depth_grid_define(tech, s.ao, s.gtao), **defines)
         uniforms = constants.pattern_uniforms(pat, constants.slice_reach(tech, s.gtao, pair.radius), pair.camera,
                                               *s.size)
     else:

@@ -2,8 +2,11 @@
 // Per-pixel random rotation). Shared by hbao.frag and fetchlimit.frag, so the fetch-limit
 // kernel reads exactly the texels, in the same order and with the same loop bounds (no
 // direction for a pixel without samples), that the AO pass reads. Needs common/view.glsl.
-// Compile-time: NUM_DIRECTIONS, NUM_STEPS, JITTER_TILE.
-uniform sampler2D u_depth;       // full-res linear eye depth, R32F
+// Compile-time: NUM_DIRECTIONS, NUM_STEPS, JITTER_TILE, DEPTH_GRID (with a half-res AO: u_depth
+// is at the AO's resolution, texel c holding the depth of full-res pixel 2c; steps are still
+// laid out in full-res pixels, and step s reads the grid texel under it, whose full-res
+// position is 2 c: pattern_position).
+uniform sampler2D u_depth;       // full-res linear eye depth, R32F (DEPTH_GRID: at AO resolution)
 uniform sampler2D u_jitter;      // JITTER_TILE^2 texels of (cos a, sin a, j, unused)
 uniform int u_ao_scale;          // full-res pixels per AO pixel (1 full res, 2 half res)
 uniform float u_radius_px_at_1;  // projected radius in pixels at depth 1 (ortho: at any depth)
@@ -21,7 +24,11 @@ struct Pattern {
 // projected radius under one pixel (pt.n is then 0, and the pixel marches no direction).
 bool pattern_setup(out Pattern pt) {
     pt.p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
+#ifdef DEPTH_GRID
+    pt.z = fetch_depth(u_depth, ivec2(gl_FragCoord.xy));  // the depth of pixel 2c, as pt.p's
+#else
     pt.z = fetch_depth(u_depth, pt.p);
+#endif
     float radius_px = u_ortho > 0.5 ? u_radius_px_at_1 : u_radius_px_at_1 / max(pt.z, 1e-30);
     float num_steps = min(float(NUM_STEPS), radius_px);
     bool ok = pt.z > 0.0 && num_steps >= 1.0;
@@ -92,7 +99,25 @@ March pattern_march(Pattern pt, vec2 dir) {
 #else
     m.base = vec2(pt.p) + 0.5 + m.delta * pt.jit;
 #endif
+#ifdef DEPTH_GRID
+    // In grid texels: floor(x / 2 + 1/4) is the grid texel nearest full-res position x (the
+    // texel whose pixel 2c is nearest x - 1/2, the step's pixel centre).
+    m.base = fma(m.base, vec2(0.5), vec2(0.25));
+    m.delta *= 0.5;
+#ifdef SAMPLE_POWER
+    m.reach *= 0.5;
+#endif
+#endif
     return m;
+}
+
+// The full-res pixel position of texel fq of the depth texture (pattern_texel_f).
+vec2 pattern_position(vec2 fq) {
+#ifdef DEPTH_GRID
+    return fq * 2.0;
+#else
+    return fq;
+#endif
 }
 
 // The texel read at step s, snapped to the texel centre that is read; as a float position
@@ -117,5 +142,9 @@ float pattern_fetch(ivec2 q) { return fetch_depth(u_depth, q); }
 
 // A march stops at the first texel outside the depth buffer (negative q wraps to huge).
 bool pattern_outside(ivec2 q) {
+#ifdef DEPTH_GRID
+    return any(greaterThanEqual(uvec2(q), uvec2(textureSize(u_depth, 0))));
+#else
     return any(greaterThanEqual(uvec2(q), uvec2(u_full_size)));
+#endif
 }

@@ -25,4 +25,5 @@ def run_slices(lib, fbo, depth, normal, jitter, ao, gtao, technique, radius, cam
     pat = constants.slice_pattern(ao, gtao)
     reach = constants.slice_reach(technique, gtao, radius)
     draw_pattern_pass("fetchlimit.frag", constants.pattern_uniforms(pat, reach, camera, w, h),
-                      lib, fbo, depth, normal, jitter, pat, _SLICE_READS, camera, True)
+                      lib, fbo, depth, normal, jitter, pat, _SLICE_READS, camera, True,
+                      constants.depth_grid_define(technique, ao, gtao))

@@ -5,13 +5,15 @@ from .. import constants
 from .common import draw_fullscreen, fullscreen_spec
 
 
-def spec(ao, hbao, use_normals=True, ortho=False, fragment="hbao.frag"):
-    return fullscreen_spec(fragment, **constants.hbao_defines(ao, hbao, use_normals, ortho))
+def spec(ao, hbao, use_normals=True, ortho=False, fragment="hbao.frag", extra=None):
+    return fullscreen_spec(fragment, **constants.hbao_defines(ao, hbao, use_normals, ortho), **(extra or {}))
 
 
-def draw_pattern_pass(fragment, uniforms, lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals) -> None:
-    """A pass over the HBAO sampling pattern (hbao.frag, or the bench's fetchlimit.frag)."""
-    draw_fullscreen(lib, spec(ao, hbao, use_normals, camera.is_ortho, fragment), fbo,
+def draw_pattern_pass(fragment, uniforms, lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals,
+                      extra=None) -> None:
+    """A pass over the HBAO sampling pattern (hbao.frag, or the bench's fetchlimit.frag);
+    `extra`: more defines (the bitmask's DEPTH_GRID)."""
+    draw_fullscreen(lib, spec(ao, hbao, use_normals, camera.is_ortho, fragment, extra), fbo,
                     {"u_depth": depth, "u_normal": normal, "u_jitter": jitter}, uniforms)
 
 

@@ -10,7 +10,9 @@ def spec(ortho=False):
     return fullscreen_spec("thickness.frag", ORTHO=1 if ortho else 0)
 
 
-def run(lib, fbo, depth, normal, camera, full_size) -> None:
+def run(lib, fbo, depth, normal, camera, full_size, ao_scale: int = 1) -> None:
+    """Into `fbo`: full size, or at the AO's resolution (`ao_scale` 2: the half-res march's
+    depth grid)."""
     w, h = full_size
     draw_fullscreen(lib, spec(camera.is_ortho), fbo, {"u_depth": depth, "u_normal": normal},
-                    constants.view_uniforms(camera, w, h))
+                    {**constants.view_uniforms(camera, w, h), "u_ao_scale": int(ao_scale)})
