@@ -54,7 +54,7 @@ def run(args) -> int:
         bench.check_output(args.json, "json")
     if args.plot:
         bench.check_output(args.plot, "plot")
-    progress = None if args.quiet else (lambda text: print(text, file=sys.stderr, flush=True))
+    progress = None if args.quiet else bench.Progress(sys.stderr)  # the plan, then a bar with the ETA
     result = bench.run_bench(args.scene, args.size, frames=args.frames, warmup=args.warmup,
                              configs=args.configs, backend=args.backend, device=args.device,
                              glsl_dir=args.glsl_dir, progress=progress, technique=args.technique,

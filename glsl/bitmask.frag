@@ -21,9 +21,6 @@ uniform sampler2D u_normal;   // full-res eye-space normal
 uniform float u_radius2;      // R^2: a sample whose front is farther than R does not occlude
 uniform float u_thickness;    // eye units along the view axis
 uniform float u_contrast;
-#if DUAL_LAYER
-uniform sampler2D u_depth2;   // second depth layer: its depth, negated on back faces; 0 where none
-#endif
 
 layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth), as hbao.frag
 #if BENT_NORMALS
@@ -163,7 +160,7 @@ uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, floa
     // thin slabs and walls, which measures worse: QUALITY.md). A front face: layer 1 is a
     // sheet (the thickness), and the hidden occluder that layer 2 starts adds an interval
     // of its own (the thickness deep). None: an open surface, the thickness.
-    float z2 = texelFetch(u_depth2, ivec2(fq), 0).r;  // full res
+    float z2 = pattern_fetch2(ivec2(fq));  // full res: common/hbao_pattern.glsl
     float zb = max(-z2, zs + thick);
     vec2 f2 = frame_point(fr, a, z2);
     uint b2 = interval_bits(fr, f2, frame_point(fr, a, z2 + thickness), frame_r2(fr, f2, aw, z2), radius2, side_end);

@@ -3,7 +3,9 @@
 // texels hbao.frag reads (common/hbao_pattern.glsl: same jitter, step lengths, step counts
 // and loop bounds, the same normal fetch or depth-only reconstruction) and only sums them,
 // so its time is what the fetches alone cost at the AO resolution.
-// Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS.
+// Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS,
+// DEPTH_GRID and DUAL_LAYER (the bitmask's: its grid at half res, and a second depth layer's
+// texel a step, as bitmask.frag reads them).
 #include "common/view.glsl"
 #include "common/hbao_pattern.glsl"
 
@@ -16,9 +18,13 @@ float march_sum(Pattern pt, vec2 dir) {
     float sum = 0.0;
     for (int s = 1; s <= NUM_STEPS; ++s) {
         if (s > pt.n) break;
-        ivec2 q = ivec2(pattern_texel_f(m, s));
+        vec2 fq = pattern_texel_f(m, s);
+        ivec2 q = ivec2(fq);
         if (pattern_outside(q)) break;
         sum += pattern_fetch(q);
+#if defined(DUAL_LAYER) && DUAL_LAYER
+        sum += pattern_fetch2(ivec2(pattern_position(fq)));
+#endif
     }
     return sum;
 }

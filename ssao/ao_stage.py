@@ -196,6 +196,17 @@ class AOStage:
         return self._t.get("ao_raw")
 
     @property
+    def ao_region(self):
+        """The viewport (x, y, w, h) the last run's AO pass drew (None: all of its target)."""
+        fbo = self._t.get("fbo_ao_raw")
+        return fbo.extra if fbo is not None else None
+
+    @property
+    def march_depth(self):
+        """The last run's bitmask march depth (the thickness prepass's output), or None."""
+        return self._t.get("slab")
+
+    @property
     def bent(self):
         """The last run's bent-normal texture (RGBA32F, GL eye space), or None."""
         return self._t.get("bent")

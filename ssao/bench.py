@@ -47,9 +47,14 @@ WHITEPAPER_FPS = (
 TARGET_AO_OVER_LIMIT = 1.5
 TARGET_HALF_SPEEDUP = 3.5
 TARGET_BLUR_SHARE = 0.30
-# Issue 18's: a slice engine's frame at its default quality against the whitepaper-default
-# HBAO frame (HBAO normal, 16 x 8, full res, NoAA, blurred), measured in the same rounds.
-TARGET_FRAME_OVER_HBAO = {"gtao": 1.2, "bitmask": 1.5}
+# A slice engine's frame at its default quality against the whitepaper-default HBAO frame
+# (HBAO normal, 16 x 8, full res, NoAA, blurred), measured in the same rounds: issue 18's 1.2x
+# for gtao, issue 21's 1.0x for the bitmask (the default frame at the whitepaper's price).
+TARGET_FRAME_OVER_HBAO = {"gtao": 1.2, "bitmask": 1.0}
+# Issue 21's: each slice engine's AO pass over its fetch-limit kernel, and the half-res
+# default frame's speed-up over the full-res one.
+TARGET_SLICE_OVER_LIMIT = {"gtao": 1.5, "bitmask": 1.6}
+TARGET_SLICE_HALF_SPEEDUP = 3.5
 # And the rule for the default: a tuned preset is the default if its frame costs at most this.
 TARGET_DEFAULT_OVER_HBAO = 1.5
 BASELINE_ID = "noaa-full-16x8"
@@ -60,6 +65,24 @@ SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "swiftshader", "lavapipe
 PASS_ORDER = ("scene3d", "resolve", "thickness", "hbao", "gtao", "bitmask", "raymarch", "edges", "blur_x", "blur_y",
               "blur_x_ss", "blur_y_ss", "composite")
 AO_PASSES = ("hbao", "gtao", "bitmask")
+# What each column of the per-pass table measures (printed under it). A pass column and the
+# "AO pass" column time the same draw (tests/test_bench.py checks that it is the same draw:
+# the same output), one inside the frame and one alone after it.
+COLUMNS = (
+    "**Pass columns** (scene3d ... composite): each pass inside the measured frames, by the pipeline's own "
+    "timer (`Frame.timings`: a GL_TIME_ELAPSED query around the pass; on llvmpipe, where a draw's query can be "
+    "invalid, the wall clock around it); the median over the frames. The AO pass's column (hbao, gtao, "
+    "bitmask) is its draw at the size the passes run at (the guard band's) over the viewport the cropped "
+    "image reads, with the second depth layer where there is one.",
+    "**frame**: `Renderer.render(..., read_back=False)` and glFinish, by the wall clock; the median.",
+    "**AO pass**: that same AO draw run again alone after each frame, on copies of the frame's inputs (its "
+    "depth, normals, second layer and march depth at the render size, the widened camera, the same "
+    "viewport), by the bench's timer (GL query on a GPU; wall clock around glFinish on a software "
+    "renderer); the median. It differs from the pass column by the frame's overhead and the noise alone.",
+    "**fetch limit**: glsl/fetchlimit.frag on the same inputs and viewport: the texels the AO pass reads "
+    "(tests/test_bench.py counts them equal), summed; the median.",
+    "**AO / limit**: the median of the per-round ratios of the two (CPU: of their process CPU times).",
+)
 
 
 @dataclass(frozen=True)
@@ -229,44 +252,51 @@ class PassTimer:
 
 
 class KernelPair:
-    """The AO pass (HBAO, gtao or bitmask) and its fetch-limit kernel on copies of one frame's
-    depth and normal buffers, drawn into an AO-resolution target. The bitmask marches the
-    thickness prepass's packed depth, made once here (the prepass is timed in the frame)."""
+    """The AO pass (HBAO, gtao or bitmask) and its fetch-limit kernel on copies of the inputs
+    of the frame the renderer drew last: its depth and normal buffers at the size the passes
+    ran at (with the guard band), the second depth layer, the bitmask's march depth (the
+    thickness prepass's output: its grid at half res), the same widened camera, and the same
+    viewport (under a guard band, only what the cropped image reads). So `ao()` is the
+    frame's own AO pass, drawn again alone: its output equals the frame's AO texture over that
+    viewport, bit for bit (tests/test_bench.py), and the "AO pass" column times the same draw
+    as the frame's pass column, outside the frame."""
 
     def __init__(self, renderer, frame, camera, settings):
-        import moderngl
-        import numpy as np
-
         from . import constants
 
         ctx = self.ctx = renderer.ctx
-        self.lib, self.camera, self.settings, self.radius = renderer.lib, camera, settings, frame.radius
-        w, h = self.size = settings.size
-        nearest = (moderngl.NEAREST, moderngl.NEAREST)
-        # Row 0 of the Frame's images is the top; GL's is the bottom.
-        self.depth = ctx.texture((w, h), 1, np.ascontiguousarray(frame.depth[::-1]).tobytes(), dtype="f4")
-        n = np.concatenate([frame.normal[::-1], np.zeros((h, w, 1), np.float32)], axis=-1)
-        # Float data into the pipeline's RGBA8_SNORM format: the same bytes to fetch.
-        self.normal = ctx.texture((w, h), 4, np.ascontiguousarray(n, dtype=np.float32).tobytes(), dtype="f4",
-                                  internal_format=0x8F97)
-        self.depth.filter = self.normal.filter = nearest
+        inputs = renderer.last_inputs
+        self.lib, self.settings, self.radius = renderer.lib, settings, inputs["radius"]
+        self.camera, self.size = inputs["camera"], inputs["size"]
+        self._own = []
+        self.depth = self._copy(inputs["depth"])
+        self.normal = self._copy(inputs["normal"])
+        self.layer2 = tuple(self._copy(x) for x in inputs["layer2"]) if inputs["layer2"] else None
         self.technique = tech = settings.ao.technique
         pattern = constants.slice_pattern(settings.ao, settings.gtao) if tech != "hbao" else settings.ao
         jit = constants.jitter_data(settings.ao.seed, pattern.directions)
         self.jitter = ctx.texture(jit.shape[1::-1], 4, jit.tobytes(), dtype="f4")
-        self.target = ctx.texture(constants.ao_size(w, h, settings.ao.half_res), 2, dtype="f4")  # as AOStage
+        self.target = ctx.texture(constants.ao_size(*self.size, settings.ao.half_res), 2, dtype="f4")  # as AOStage
         self.fbo = ctx.framebuffer([self.target])
-        self.march_depth, self._own = self.depth, []
+        self.fbo.extra = renderer.ao_stage.ao_region  # draw_fullscreen's viewport: the frame's
+        self.march_depth = self.depth
         if tech == "bitmask" and settings.gtao.adaptive_thickness:
-            from .passes import thickness
+            self.march_depth = self._copy(renderer.ao_stage.march_depth)
+        self._own += [self.jitter, self.fbo, self.target]
 
-            grid = constants.depth_grid(tech, settings.ao, settings.gtao)  # as AOStage
-            scale = 2 if grid else 1
-            self.march_depth = ctx.texture(constants.ao_size(w, h, grid), 1, dtype="f4")
-            self.march_depth.filter = nearest
-            fbo = ctx.framebuffer([self.march_depth])
-            thickness.run(self.lib, fbo, self.depth, self.normal, camera, self.size, scale)
-            self._own = [fbo, self.march_depth]
+    def _copy(self, tex):
+        """A texture with `tex`'s contents (a blit: the same bits, the same format)."""
+        import moderngl
+
+        ctx = self.ctx
+        copy = ctx.texture(tex.size, tex.components, dtype=tex.dtype, internal_format=_internal_format(tex))
+        copy.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        src, dst = ctx.framebuffer([tex]), ctx.framebuffer([copy])
+        ctx.copy_framebuffer(dst, src)
+        src.release()
+        dst.release()
+        self._own.append(copy)
+        return copy
 
     def ao(self) -> None:
         from .passes import bitmask as bitmask_pass
@@ -277,10 +307,12 @@ class KernelPair:
         if t == "hbao":
             hbao_pass.run(self.lib, self.fbo, self.depth, self.normal, self.jitter, s.ao, s.hbao, self.radius,
                           self.camera, self.size)
+        elif t == "gtao":
+            gtao_pass.run(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao, self.radius,
+                          self.camera, self.size)
         else:
-            (gtao_pass if t == "gtao" else bitmask_pass).run(self.lib, self.fbo, self.march_depth, self.normal,
-                                                             self.jitter, s.ao, s.gtao, self.radius, self.camera,
-                                                             self.size)
+            bitmask_pass.run(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao,
+                             self.radius, self.camera, self.size, layer2=self.layer2)
 
     def fetch_limit(self) -> None:
         from .passes import fetchlimit
@@ -291,18 +323,29 @@ class KernelPair:
                            self.camera, self.size)
         else:
             fetchlimit.run_slices(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao,
-                                  self.technique, self.radius, self.camera, self.size)
+                                  self.technique, self.radius, self.camera, self.size,
+                                  self.layer2[0] if self.layer2 and self.technique == "bitmask" else None)
 
     def read(self):
-        """The last kernel's output, top row first (the AO pass's equals Frame.ao_raw)."""
+        """The last kernel's output over its whole target (the frame's AO texture, whose
+        crop is Frame.ao_raw), top row first."""
         import numpy as np
 
         w, h = self.target.size
-        return np.frombuffer(self.fbo.read(components=1, dtype="f4"), np.float32).reshape(h, w)[::-1].copy()
+        return np.frombuffer(self.fbo.read(viewport=(0, 0, w, h), components=1, dtype="f4"),
+                             np.float32).reshape(h, w)[::-1].copy()
 
     def release(self) -> None:
-        for obj in (*self._own, self.fbo, self.target, self.jitter, self.normal, self.depth):
+        for obj in self._own:
             obj.release()
+        self._own = []
+
+
+def _internal_format(tex) -> int | None:
+    """The GL internal format to give a copy of `tex`: the pipeline's normals are RGBA8_SNORM."""
+    from .pipeline import GL_RGBA8_SNORM
+
+    return GL_RGBA8_SNORM if tex.dtype == "f1" and tex.components == 4 else None
 
 
 def _median(values):
@@ -447,9 +490,9 @@ def targets(records: list[dict]) -> list[dict]:
 
 
 def slice_targets(records: list[dict], technique: str) -> list[dict]:
-    """Issue 18's cost target for a slice engine: its default quality's frame against the
-    whitepaper-default HBAO frame (per-round ratios: the rounds are interleaved), and that
-    quality's AO pass against its fetch limit (reported, no goal)."""
+    """A slice engine's cost targets: its default quality's frame against the whitepaper-default
+    HBAO frame (per-round ratios: the rounds are interleaved), that quality's AO pass against
+    its fetch limit, and its full-res frame against its half-res one."""
     from .settings import DEFAULT_SLICE_QUALITY
 
     by_id = {r["id"]: r for r in records}
@@ -461,8 +504,15 @@ def slice_targets(records: list[dict], technique: str) -> list[dict]:
             "value": ratio, "goal": f"<= {goal}x", "met": None if ratio is None else ratio <= goal, "unit": "x"}]
     limit = eng["ao_over_limit"] if eng else None
     cpu = eng.get("cpu_time", {}).get("ao_over_limit") if eng else None
+    goal = TARGET_SLICE_OVER_LIMIT[technique]
     out.append({"name": f"{technique} {quality} AO pass / its fetch-limit kernel (Full-Res, NoAA)",
-                "value": limit, "cpu_time_value": cpu, "goal": "-", "met": None, "unit": "x"})
+                "value": limit, "cpu_time_value": cpu, "goal": f"<= {goal}x",
+                "met": None if limit is None else limit <= goal, "unit": "x"})
+    half = by_id.get(f"{technique}-{quality}-half")
+    speed = _paired_median(eng["samples"]["frame_ms"], half["samples"]["frame_ms"]) if eng and half else None
+    out.append({"name": f"{technique} {quality} Full-Res frame / Half-Res frame (NoAA)", "value": speed,
+                "goal": f">= {TARGET_SLICE_HALF_SPEEDUP}x",
+                "met": None if speed is None else speed >= TARGET_SLICE_HALF_SPEEDUP, "unit": "x"})
     return out
 
 
@@ -490,11 +540,111 @@ def target_key(settings) -> tuple:
             settings.gtao.adaptive_thickness, bl.enabled, bl.resolution)
 
 
+class Progress:
+    """What the bench is doing, on `stream` (stderr): the plan and a rough estimate of its
+    time first; then a tqdm bar with the ETA on a terminal (as `ssao batch`), else a line per
+    configuration warmed up and per measured round, with the time so far and the ETA."""
+
+    def __init__(self, stream=None, *, tty: bool | None = None):
+        import sys
+
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.bar = None
+        self.total = self.done = 0
+        self.t0 = time.perf_counter()
+
+    def say(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
+
+    def start(self, total: int) -> None:
+        """`total` units of work to come: frames (a warm-up frame, or a measured round of a
+        configuration's frame, AO pass and fetch-limit kernel)."""
+        self.total, self.done, self.t0 = total, 0, time.perf_counter()
+        if self.tty and total:
+            try:
+                from tqdm import tqdm
+            except ImportError:
+                return
+            self.bar = tqdm(total=total, unit="frame", file=self.stream, dynamic_ncols=True, smoothing=0.05)
+
+    def advance(self, units: int, label: str, line: bool = True) -> None:
+        """`units` done; `label` says what (a line per call without a terminal, if `line`)."""
+        self.done += units
+        if self.bar is not None:
+            self.bar.set_description(label, refresh=False)
+            self.bar.update(units)
+        elif line:
+            spent = time.perf_counter() - self.t0
+            left = spent / self.done * (self.total - self.done) if self.done else 0.0
+            print(f"{label}: {_duration(spent)} so far, about {_duration(left)} left "
+                  f"({self.done}/{self.total} frames)", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
+class _LineProgress(Progress):
+    """A callable given each line (the Python API's old progress=print)."""
+
+    def __init__(self, fn):
+        super().__init__(tty=False)
+        self.fn = fn
+
+    def say(self, text: str) -> None:
+        self.fn(text)
+
+    def advance(self, units: int, label: str, line: bool = True) -> None:
+        self.done += units
+        if line:
+            spent = time.perf_counter() - self.t0
+            left = spent / self.done * (self.total - self.done) if self.done else 0.0
+            self.fn(f"{label}: {_duration(spent)} so far, about {_duration(left)} left "
+                    f"({self.done}/{self.total} frames)")
+
+
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.1f} min"
+
+
+def estimate_seconds(settings_list, frames: int, warmup: int) -> float:
+    """A rough time for the run before anything is measured, from each configuration's
+    pixels and depth reads: the guide's llvmpipe figure of ~2.4 G texel reads a second
+    (64 reads a pixel at 1600x1200 in ~50 ms), an AO pass at ~2.5x its reads, and ~20 reads'
+    worth a full-res pixel for the other passes. A frame renders the AO pass once; a measured
+    round adds the pass again and its fetch-limit kernel; a warm-up adds shader compilation
+    (~1 s a configuration). It is the bar's (or the lines') ETA that follows the real speed."""
+    from . import constants
+    from .pipeline import render_size
+
+    total = 0.0
+    for s in settings_list:
+        w, h = render_size(s)
+        ao = s.ao
+        reads = ao.directions * ao.steps
+        if ao.technique in ("gtao", "bitmask"):
+            slices, steps = s.gtao.level(ao.technique)
+            reads = 2 * slices * steps * ao.depth_layers
+        elif ao.technique == "raymarch":
+            reads = ao.directions * ao.steps * s.raymarch.rays_per_dir
+        ao_px = constants.ao_size(w, h, ao.half_res)
+        ao_s = ao_px[0] * ao_px[1] * reads / 2.4e9
+        frame_s = 2.5 * ao_s + w * h * s.msaa.samples * 20 / 2.4e9
+        total += warmup * frame_s + 1.0 + frames * (frame_s + 3.5 * ao_s)
+    return total
+
+
 def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, warmup: int = 1,
               configs: str | None = None, backend: str = "auto", device: int | None = None,
               glsl_dir=None, progress=None, technique: str = "hbao", presets: tuple = ()) -> dict:
     """Run every configuration (or those matching `configs`) and return the result dict that
-    `ssao bench --json` writes. `progress(text)` is called after each configuration.
+    `ssao bench --json` writes. `progress`: a Progress (the plan, then the bar or lines with
+    the ETA), or a callable given each line of text, or None.
     `technique` gtao or bitmask: that engine's quality levels beside the whitepaper-default
     HBAO frame (slice_configurations) instead of the whitepaper's tables. `presets`: each
     one's frame too (bundled names or TOML paths), beside the baseline."""
@@ -511,6 +661,16 @@ def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, 
     path = resolve_scene_path(scene)
     sc, cam = scene_camera(load_scene(path))
     t_start = time.perf_counter()
+    if progress is not None and not isinstance(progress, Progress):
+        progress = _LineProgress(progress)
+    all_settings = [cfg.settings((w, h)) for cfg in chosen]
+    if progress:
+        ids = ", ".join(c.id for c in chosen)
+        progress.say(f"ssao bench: {len(chosen)} configuration(s) on {path.stem} at {w}x{h} ({ids}); each "
+                     f"{warmup} warm-up frame(s), then {frames} measured round(s) interleaved over them "
+                     f"(the frame, then its AO pass alone and its fetch-limit kernel); about "
+                     f"{_duration(estimate_seconds(all_settings, frames, warmup))} by a rough estimate")
+        progress.start(len(chosen) * (warmup + 1 + frames))
     # One Renderer per set of render targets (target_key) on one context keeps every
     # configuration's targets allocated, so the measured rounds can be interleaved over the
     # configurations (a change of load on the machine then hits all of them alike) without
@@ -523,21 +683,24 @@ def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, 
         runs = []
         try:
             info = machine_info(base.ctx)
-            for cfg in chosen:
-                settings = cfg.settings((w, h))
+            for cfg, settings in zip(chosen, all_settings):
                 key = target_key(settings)
                 if key not in renderers:
                     renderers[key] = base if not renderers else Renderer(base.ctx, glsl_dir=glsl_dir)
                 runs.append(ConfigRun(renderers[key], sc, cam, cfg, settings, timer))
             for run in runs:
                 run.prepare(warmup)
+                if progress:
+                    progress.advance(warmup + 1, f"warmed up {run.config.id}")
             for i in range(frames):
                 t0 = time.perf_counter()
                 for run in runs:
                     run.sample()
-                if progress:
-                    progress(f"round {i + 1}/{frames} over {len(runs)} configurations: "
-                             f"{time.perf_counter() - t0:.1f} s")
+                    if progress:
+                        progress.advance(1, f"round {i + 1}/{frames}: {run.config.id}", line=False)
+                if progress and progress.bar is None:
+                    progress.advance(0, f"round {i + 1}/{frames} over {len(runs)} configurations: "
+                                        f"{time.perf_counter() - t0:.1f} s")
             records = [run.record() for run in runs]
         finally:
             for run in runs:
@@ -546,9 +709,11 @@ def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, 
                 if r is not base:
                     r.release()
             timer.release()
+            if progress:
+                progress.close()
     if progress:
         for i, rec in enumerate(records):
-            progress(f"[{i + 1}/{len(records)}] {rec['table']} {rec['row']} {rec['column']}: "
+            progress.say(f"[{i + 1}/{len(records)}] {rec['table']} {rec['row']} {rec['column']}: "
                      f"{rec['frame_ms']:.1f} ms/frame, AO pass {rec['ao_pass_ms']:.1f} ms = "
                      f"{rec['ao_over_limit']:.2f}x its fetch limit ({rec['fetch_limit_ms']:.1f} ms)")
     return {
@@ -635,6 +800,7 @@ def markdown(result: dict) -> str:
         first = r["table"] if r.get("technique", "hbao") == "hbao" else r["technique"]
         lines.append(f"| {first} {r['row']} {r['column']} | " + " | ".join(cells)
                      + f" | {r['frame_ms']:.1f} | {r['ao_pass_ms']:.1f} | {r['fetch_limit_ms']:.1f} | {ratio} |")
+    lines += [""] + [f"- {line}" for line in COLUMNS]
     lines += ["", "### Targets", "", "| target | measured | goal | met |", "|---|---:|---|---|"]
     for t in result["targets"]:
         v = _fmt(t["value"], t["unit"])

@@ -108,6 +108,7 @@ class Renderer:
         self._order_view = None  # the view the index buffer is ordered for
         self.ao_stage = AOStage(self.ctx, self.lib)
         self._queries: dict = {}
+        self.last_inputs: dict | None = None  # the last frame's AO inputs (ao_inputs)
 
     # --- capabilities -------------------------------------------------------------------
     @property
@@ -284,6 +285,8 @@ class Renderer:
                 crop=crop if (w, h) != settings.size else None)
         else:
             ao_tex = t["depth"]  # unused by the composite when use_ao is off
+        self.last_inputs = {"size": (w, h), "camera": view_cam, "radius": radius, "depth": t["depth"],
+                            "normal": t["normal"], "layer2": (t["depth2"], t["normal2"]) if layers > 1 else None}
         t["fbo_out"].extra = crop if (w, h) != settings.size else None  # the read-back's pixels alone
         self._timed("composite", timings, lambda: composite_pass.run(
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,

@@ -70,6 +70,34 @@ def test_markdown_reproduces_the_whitepaper_layout(bench_run):
     assert "### Per-pass breakdown (median ms)" in r.stdout and "| AO / limit |" in r.stdout
     assert "### Targets" in r.stdout and "Device: " in r.stdout
     assert "[24/24]" in r.stderr  # progress on stderr, the table alone on stdout
+    # Each column's definition under the per-pass table.
+    for col in ("**Pass columns**", "**frame**", "**AO pass**", "**fetch limit**", "**AO / limit**"):
+        assert f"- {col}" in r.stdout, col
+
+
+def test_the_bench_says_what_it_will_do_and_shows_progress_with_an_eta(bench_run):
+    """Up front: the configurations, frames and a time estimate; then (stderr not a terminal)
+    a line per configuration warmed up and per round, each with the time left."""
+    r, _, _ = bench_run
+    err = r.stderr.splitlines()
+    assert err[0].startswith("ssao bench: 24 configuration(s) on nave at 64x48 (4xaa-full-6x6, ")
+    assert "0 warm-up frame(s), then 1 measured round(s)" in err[0] and " by a rough estimate" in err[0]
+    assert sum("warmed up " in line and " left (" in line for line in err) == 24
+    assert any(line.startswith("round 1/1 over 24 configurations") and " left (" in line for line in err)
+
+
+def test_progress_on_a_terminal_is_a_tqdm_bar_with_an_eta():
+    import io
+
+    out = io.StringIO()
+    p = bench.Progress(out, tty=True)
+    p.say("plan")
+    p.start(4)
+    for i in range(4):
+        p.advance(1, f"round {i + 1}/4: cfg")
+    p.close()
+    text = out.getvalue()
+    assert text.startswith("plan\n") and "4/4" in text and "frame" in text and "<" in text  # tqdm's ETA field
 
 
 def test_plot_is_a_png(bench_run):
@@ -101,56 +129,81 @@ def test_bad_input_is_one_error_line_and_writes_nothing(tmp_path, args, message)
 
 
 def _draw(renderer, pair, shader, s, **defines):
-    """One of the two kernels with extra defines; its output."""
+    """One of the two kernels with extra defines, on the pair's inputs and viewport; its output."""
     tech = s.ao.technique
     textures = {"u_depth": pair.march_depth, "u_normal": pair.normal, "u_jitter": pair.jitter}
+    size, cam = pair.size, pair.camera
+    dual = pair.layer2 is not None and tech == "bitmask"
+    if dual:
+        textures["u_depth2"] = pair.layer2[0]
     if tech == "hbao":
         spec = fullscreen_spec(shader, **constants.hbao_defines(s.ao, s.hbao), **defines)
-        uniforms = (constants.hbao_uniforms(s.ao, s.hbao, pair.radius, pair.camera, *s.size)
-                    if shader == "hbao.frag" else constants.pattern_uniforms(s.ao, pair.radius, pair.camera, *s.size))
+        uniforms = (constants.hbao_uniforms(s.ao, s.hbao, pair.radius, cam, *size)
+                    if shader == "hbao.frag" else constants.pattern_uniforms(s.ao, pair.radius, cam, *size))
     elif shader == "fetchlimit.frag":
         pat = constants.slice_pattern(s.ao, s.gtao)
         spec = fullscreen_spec(shader, **constants.hbao_defines(pat, s.hbao.__class__(quality="normal")),
-                               **constants.depth_grid_define(tech, s.ao, s.gtao), **defines)
-        uniforms = constants.pattern_uniforms(pat, constants.slice_reach(tech, s.gtao, pair.radius), pair.camera,
-                                              *s.size)
+                               **constants.depth_grid_define(tech, s.ao, s.gtao), **({"DUAL_LAYER": 1} if dual else {}),
+                               **defines)
+        uniforms = constants.pattern_uniforms(pat, constants.slice_reach(tech, s.gtao, pair.radius), cam, *size)
     else:
         fn = constants.gtao_defines if tech == "gtao" else constants.bitmask_defines
-        spec = fullscreen_spec(shader, **fn(s.ao, s.gtao), **defines)
+        spec = fullscreen_spec(shader, **(fn(s.ao, s.gtao) if tech == "gtao" else fn(s.ao, s.gtao, dual_layer=dual)),
+                               **defines)
         fn = constants.gtao_uniforms if tech == "gtao" else constants.bitmask_uniforms
-        uniforms = fn(s.ao, s.gtao, pair.radius, pair.camera, *s.size)
+        uniforms = fn(s.ao, s.gtao, pair.radius, cam, *size)
     draw_fullscreen(renderer.lib, spec, pair.fbo, textures, uniforms)
-    return pair.read()
+    return _region(pair.read(), pair.fbo.extra)
+
+
+def _region(img, region):
+    """The part of a whole AO texture (top row first) inside a viewport (x, y, w, h) in GL rows
+    (None: all of it)."""
+    if region is None:
+        return img
+    x, y, w, h = region
+    return img[img.shape[0] - y - h:img.shape[0] - y, x:x + w]
 
 
 CASES = [dict(), dict(half_res=True, directions=6, steps=6), dict(quality="low"),
          dict(quality="high", directions=4, msaa="4"), dict(technique="gtao", quality="medium"),
          dict(technique="gtao", half_res=True, directions=3, steps=5), dict(technique="bitmask", quality="medium"),
-         dict(technique="bitmask", quality="low", adaptive_thickness=False, msaa="4")]
+         dict(technique="bitmask", quality="low", adaptive_thickness=False, msaa="4"),
+         dict(guard_band=0.3), dict(guard_band=0.3, half_res=True), dict(guard_band=0.3, depth_layers=2),
+         dict(technique="hbao", guard_band=0.3)]
 CASE_IDS = ["normal-8x8", "half-6x6", "low", "high-msaa4", "gtao-medium", "gtao-half-3x5", "bitmask-medium",
-            "bitmask-low-fixed-msaa4"]
+            "bitmask-low-fixed-msaa4", "band", "band-half", "band-2layers", "hbao-band"]
 
 
 @pytest.fixture(params=CASES, ids=CASE_IDS)
 def kernels(request, renderer):
     scene, cam = scene_camera(load_scene("room"))
-    # The kernels draw the frame's own size: no guard band, so the pipeline's pass is the same draw.
     s = RenderSettings(width=96, height=72).with_overrides(**{"directions": 8, "steps": 8, "blur": False,
                                                               "guard_band": 0.0, **request.param})
     frame = renderer.render(scene, cam, s)
     pair = bench.KernelPair(renderer, frame, cam, s)
-    yield frame, pair, s
+    yield frame, pair, s, renderer
     pair.release()
 
 
 def test_the_bench_times_the_pipelines_ao_pass_on_the_frames_inputs(kernels):
-    frame, pair, _ = kernels
+    """The "AO pass" column times the frame's own pass column's draw: the same program on the
+    same inputs (with the guard band, the second layer, the march depth) over the same
+    viewport, so its output is the frame's AO texture there, bit for bit."""
+    frame, pair, s, renderer = kernels
     pair.ao()
-    assert np.array_equal(pair.read(), frame.ao_raw)
+    region = renderer.ao_stage.ao_region
+    assert pair.fbo.extra == region and (region is None) == (s.guard_band == 0)
+    tex = renderer.ao_stage.ao_raw
+    w, h = tex.size
+    ours = np.frombuffer(tex.read(), np.float32).reshape(h, w, 2)[::-1, :, 0]
+    assert np.array_equal(_region(pair.read(), region), _region(ours, region))
+    if region is None:
+        assert np.array_equal(pair.read(), frame.ao_raw)
 
 
 def test_fetch_limit_reads_the_texels_the_ao_pass_reads(renderer, kernels):
-    _, pair, s = kernels
+    _, pair, s, _ = kernels
     shader = {"hbao": "hbao.frag", "gtao": "gtao.frag", "bitmask": "bitmask.frag"}[s.ao.technique]
     ao_reads = _draw(renderer, pair, shader, s, COUNT_FETCHES=1)
     fl_reads = _draw(renderer, pair, "fetchlimit.frag", s, COUNT_FETCHES=1)
@@ -182,7 +235,8 @@ def test_bench_of_a_slice_engine(tmp_path):
     assert "peel" in data["records"][-1]["passes"]  # the accurate preset's second depth layer
     assert "peel" not in data["records"][1]["passes"]
     t = data["targets"][0]
-    assert t["goal"] == "<= 1.5x" and t["value"] > 0 and "whitepaper-default HBAO" in t["name"]
+    assert t["goal"] == "<= 1.0x" and t["value"] > 0 and "whitepaper-default HBAO" in t["name"]
+    assert [x["goal"] for x in data["targets"][1:3]] == ["<= 1.6x", ">= 3.5x"] and data["targets"][2]["value"] > 0
     assert data["targets"][-1]["name"].startswith("preset accurate frame / whitepaper-default HBAO")
     d, st = SLICE_QUALITIES[default]
     assert f"| bitmask {default} {d}x{st}, Full-Res AO |" in r.stdout and "frame / HBAO 16x8" in r.stdout

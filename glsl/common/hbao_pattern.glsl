@@ -140,6 +140,17 @@ float pattern_fetch(ivec2 q) { ++g_fetch_count; return fetch_depth(u_depth, q); 
 float pattern_fetch(ivec2 q) { return fetch_depth(u_depth, q); }
 #endif
 
+#if defined(DUAL_LAYER) && DUAL_LAYER
+// The second depth layer (--depth-layers 2), full res, read at a step's full-res texel
+// (pattern_position) by the engines that use it and by their fetch-limit kernel; counted too.
+uniform sampler2D u_depth2;   // its depth, negated on back faces; 0 where none
+#ifdef COUNT_FETCHES
+float pattern_fetch2(ivec2 q) { ++g_fetch_count; return texelFetch(u_depth2, q, 0).r; }
+#else
+float pattern_fetch2(ivec2 q) { return texelFetch(u_depth2, q, 0).r; }
+#endif
+#endif
+
 // A march stops at the first texel outside the depth buffer (negative q wraps to huge).
 bool pattern_outside(ivec2 q) {
 #ifdef DEPTH_GRID

@@ -18,12 +18,17 @@ def run(lib, fbo, depth, normal, jitter, ao, hbao, radius, camera, full_size, us
                       lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals)
 
 
-def run_slices(lib, fbo, depth, normal, jitter, ao, gtao, technique, radius, camera, full_size) -> None:
+def run_slices(lib, fbo, depth, normal, jitter, ao, gtao, technique, radius, camera, full_size,
+               depth2=None) -> None:
     """The kernel of gtao or bitmask (`technique`) with that pass's inputs: `depth` is the depth
-    it marches (the bitmask's packed depth when its thickness adapts), `jitter` its jitter."""
+    it marches (the bitmask's packed depth when its thickness adapts), `jitter` its jitter,
+    `depth2` the second depth layer the bitmask also reads a step (DUAL_LAYER), or None."""
     w, h = full_size
     pat = constants.slice_pattern(ao, gtao)
     reach = constants.slice_reach(technique, gtao, radius)
+    extra = constants.depth_grid_define(technique, ao, gtao)
+    if depth2 is not None:
+        extra["DUAL_LAYER"] = 1
     draw_pattern_pass("fetchlimit.frag", constants.pattern_uniforms(pat, reach, camera, w, h),
-                      lib, fbo, depth, normal, jitter, pat, _SLICE_READS, camera, True,
-                      constants.depth_grid_define(technique, ao, gtao))
+                      lib, fbo, depth, normal, jitter, pat, _SLICE_READS, camera, True, extra,
+                      {"u_depth2": depth2} if depth2 is not None else None)

@@ -10,11 +10,11 @@ def spec(ao, hbao, use_normals=True, ortho=False, fragment="hbao.frag", extra=No
 
 
 def draw_pattern_pass(fragment, uniforms, lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals,
-                      extra=None) -> None:
+                      extra=None, textures=None) -> None:
     """A pass over the HBAO sampling pattern (hbao.frag, or the bench's fetchlimit.frag);
-    `extra`: more defines (the bitmask's DEPTH_GRID)."""
+    `extra`: more defines (the bitmask's DEPTH_GRID, DUAL_LAYER), `textures` more inputs."""
     draw_fullscreen(lib, spec(ao, hbao, use_normals, camera.is_ortho, fragment, extra), fbo,
-                    {"u_depth": depth, "u_normal": normal, "u_jitter": jitter}, uniforms)
+                    {"u_depth": depth, "u_normal": normal, "u_jitter": jitter, **(textures or {})}, uniforms)
 
 
 def run(lib, fbo, depth, normal, jitter, ao, hbao, radius, camera, full_size, use_normals=True) -> None:
