@@ -179,28 +179,6 @@ uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, floa
 #endif
 }
 
-// Marches one side of a slice (side +1 along dir, -1 against it) and ORs the sectors its
-// samples occlude into `bits`. (Both sides in one loop, sharing each step's distance, measured
-// no faster: BENCHMARKS.md.)
-// `thickness` and `radius2` come as arguments: uniforms read in the loop cost llvmpipe more.
-uint march_side(Pattern pt, SliceFrame fr, vec2 dir, float side, uint bits, float thickness, float radius2) {
-    int side_end = side > 0.0 ? 32 : 0;  // a back under the tangent line: this side's edge
-    March m = pattern_march(pt, side * dir);
-    for (int s = 1; s <= NUM_STEPS; ++s) {
-        if (s > pt.n) break;
-        vec2 fq = pattern_texel_f(m, s);
-        ivec2 q = ivec2(fq);
-        if (pattern_outside(q)) break;
-        bits |= sample_bits(pt, fr, fq, q, side_end, thickness, radius2);
-    }
-    return bits;
-}
-
-// The sectors a slice's samples occlude, both sides.
-uint march_slice(Pattern pt, SliceFrame fr, vec2 dir, float thickness, float radius2) {
-    return march_side(pt, fr, dir, -1.0, march_side(pt, fr, dir, 1.0, 0u, thickness, radius2), thickness, radius2);
-}
-
 // The sectors' boundaries: phi_k = atan2(1 - |p_k|, p_k) for p_k = 1 - k / 16 (the direction
 // (u, v) = (p_k, 1 - |p_k|)), and cos, sin of 2 phi_k.
 const float SECTOR_PHI[33] = float[33](0.000000000, 0.066568164, 0.141897055, 0.226798848, 0.321750554, 0.426627493, 0.540419500, 0.661043169, 0.785398163, 0.909753158, 1.030376827, 1.144168834, 1.249045772, 1.343997479, 1.428899272, 1.504228163, 1.570796327, 1.637364491, 1.712693381, 1.797595175, 1.892546881, 1.997423820, 2.111215827, 2.231839496, 2.356194490, 2.480549485, 2.601173153, 2.714965160, 2.819842099, 2.914793806, 2.999695599, 3.075024490, 3.141592654);
@@ -226,27 +204,56 @@ void main() {
     float thickness = u_thickness, radius2 = u_radius2;
     float visible = 0.0, open = 0.0;
     vec3 bent = vec3(0.0);
+    // Every march of the pixel in step (two a slice: j = 2k along slice k's direction, 2k + 1
+    // against it): they share each step's distance (pattern_step) and the loop's control, which
+    // measured 4 to 13 % faster than a loop a side (BENCHMARKS.md). Each march stops at its
+    // first texel outside the image, as a loop of its own would: the texels read are the
+    // pattern's (tests/test_bench.py counts them).
+    const int SLICES = NUM_DIRECTIONS / 2;
+    Slice sl[SLICES];
+    SliceFrame fr[SLICES];
+    March mr[NUM_DIRECTIONS];
+    bool live[NUM_DIRECTIONS];
+    uint bits[SLICES];
     vec2 dir = pattern_first_direction(pt);
-    for (int d = 0; d < pattern_directions(pt) / 2; ++d, dir = pattern_next_direction(dir)) {
-        Slice sl = slice_setup(slice_direction(dir, ray_k), V, N);
-        SliceFrame fr = slice_frame(sl, V, N, pt, ray_k);
-        uint bits = march_slice(pt, fr, dir, thickness, radius2);
+    for (int k = 0; k < SLICES; ++k, dir = pattern_next_direction(dir)) {
+        sl[k] = slice_setup(slice_direction(dir, ray_k), V, N);
+        fr[k] = slice_frame(sl[k], V, N, pt, ray_k);
+        mr[2 * k] = pattern_march(pt, dir);
+        mr[2 * k + 1] = pattern_march(pt, -dir);
+        live[2 * k] = live[2 * k + 1] = ok;
+        bits[k] = 0u;
+    }
+    for (int s = 1; s <= NUM_STEPS; ++s) {
+        bool any_live = false;
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) any_live = any_live || live[j];
+        if (s > pt.n || !any_live) break;
+        float t = pattern_step(mr[0], s);
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+            vec2 fq = pattern_texel_at(mr[j], t);
+            ivec2 q = ivec2(fq);
+            live[j] = live[j] && !pattern_outside(q);
+            // A back under the tangent plane: the edge on the march's side (sector 32 for +dir).
+            if (live[j]) bits[j >> 1] |= sample_bits(pt, fr[j >> 1], fq, q, (j & 1) == 0 ? 32 : 0, thickness, radius2);
+        }
+    }
+    for (int k = 0; k < (ok ? SLICES : 0); ++k) {
         // The clear sectors, run by run: each run's exact cosine-weighted measure.
-        uint clear = ~bits;
+        uint clear = ~bits[k];
         float m = 0.0;
         while (clear != 0u) {
             int a = findLSB(clear);
             uint rest = ~(clear >> a);  // its lowest set bit ends the run
             int b = rest == 0u ? 32 : a + findLSB(rest);
             float ta, tb;
-            m += boundary_cumulative(sl, b, tb) - boundary_cumulative(sl, a, ta);
+            m += boundary_cumulative(sl[k], b, tb) - boundary_cumulative(sl[k], a, ta);
 #if BENT_NORMALS
-            bent += slice_bent(sl, V, ta, tb);
+            bent += slice_bent(sl[k], V, ta, tb);
 #endif
             clear = b >= 32 ? 0u : clear & (0xFFFFFFFFu << b);
         }
-        visible += sl.np_len * m;
-        open += sl.np_len * slice_open(sl);
+        visible += sl[k].np_len * m;
+        open += sl[k].np_len * slice_open(sl[k]);
     }
     float ao = open > 0.0 ? visible / open : 1.0;
     o_ao = vec2(clamp(1.0 - u_contrast * (1.0 - ao), 0.0, 1.0), pt.z);

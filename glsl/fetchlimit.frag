@@ -5,7 +5,8 @@
 // so its time is what the fetches alone cost at the AO resolution.
 // Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS,
 // DEPTH_GRID and DUAL_LAYER (the bitmask's: its grid at half res, and a second depth layer's
-// texel a step, as bitmask.frag reads them).
+// texel a step, as bitmask.frag reads them), LOCKSTEP (the slice engines' loop: every march in
+// step).
 #include "common/view.glsl"
 #include "common/hbao_pattern.glsl"
 
@@ -42,6 +43,35 @@ void main() {
          + fetch_depth(u_depth, min(pt.p + ivec2(0, 1), hi)) + fetch_depth(u_depth, max(pt.p - ivec2(0, 1), ivec2(0)));
 #endif
 #endif
+#ifdef LOCKSTEP
+    // The slice engines' marches, all in step as theirs are (gtao.frag, bitmask.frag): one
+    // loop over the steps, each march stopping at its first texel outside the image.
+    March mr[NUM_DIRECTIONS];
+    bool live[NUM_DIRECTIONS];
+    vec2 dir = pattern_first_direction(pt);
+    for (int k = 0; k < NUM_DIRECTIONS / 2; ++k, dir = pattern_next_direction(dir)) {
+        mr[2 * k] = pattern_march(pt, dir);
+        mr[2 * k + 1] = pattern_march(pt, -dir);
+        live[2 * k] = live[2 * k + 1] = ok;
+    }
+    for (int s = 1; s <= NUM_STEPS; ++s) {
+        bool any_live = false;
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) any_live = any_live || live[j];
+        if (s > pt.n || !any_live) break;
+        float t = pattern_step(mr[0], s);
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+            vec2 fq = pattern_texel_at(mr[j], t);
+            ivec2 q = ivec2(fq);
+            live[j] = live[j] && !pattern_outside(q);
+            if (live[j]) {
+                sum += pattern_fetch(q);
+#if defined(DUAL_LAYER) && DUAL_LAYER
+                sum += pattern_fetch2(ivec2(pattern_position(fq)));
+#endif
+            }
+        }
+    }
+#else
     vec2 dir = pattern_first_direction(pt);
 #if QUALITY == 0
     for (int d = 0; d < pattern_directions(pt) / 2; ++d, dir = pattern_next_direction(dir))
@@ -49,6 +79,7 @@ void main() {
 #else
     for (int d = 0; d < pattern_directions(pt); ++d, dir = pattern_next_direction(dir))
         sum += march_sum(pt, dir);
+#endif
 #endif
     // Written so the fetches cannot be optimized away; the value means nothing.
     o_ao = ok ? fract(sum) : 1.0;

@@ -23,41 +23,34 @@ layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth), as hbao.frag
 layout(location = 1) out vec4 o_bent;  // GL eye-space unit bent normal (+z toward the camera)
 #endif
 
-// The highest horizon cosine on one side of a slice, from `low` (the hemisphere's limit).
-// The falloff's two constants come as arguments: uniforms read in the loop cost llvmpipe more.
-float horizon_cos(Pattern pt, vec3 P, vec3 N, vec3 V, vec4 ray_k, vec2 dir, float low, vec2 falloff, float toc_z) {
-    March m = pattern_march(pt, dir);
-    float hc = low;
-    for (int s = 1; s <= NUM_STEPS; ++s) {
-        if (s > pt.n) break;
-        vec2 fq = pattern_texel_f(m, s);
-        ivec2 q = ivec2(fq);
-        if (pattern_outside(q)) break;
-        float zs = pattern_fetch(q);
-        vec2 xy = fq * ray_k.xy + ray_k.zw;
+// Raises hc, the horizon cosine of a march from `low` (the hemisphere's limit on its side), by
+// the sample at texel fq (q as an integer). The falloff's two constants come as arguments:
+// uniforms read in the loop cost llvmpipe more.
+float horizon_sample(Pattern pt, vec3 P, vec3 N, vec3 V, vec4 ray_k, vec2 fq, ivec2 q, float low, float hc,
+                     vec2 falloff, float toc_z) {
+    float zs = pattern_fetch(q);
+    vec2 xy = fq * ray_k.xy + ray_k.zw;
 #if ORTHO
-        vec3 D = vec3(xy, zs) - P;
+    vec3 D = vec3(xy, zs) - P;
 #else
-        vec3 D = vec3(xy * zs, zs) - P;
+    vec3 D = vec3(xy * zs, zs) - P;
 #endif
-        float r2 = max(dot(D, D), 1e-30);
-        float inv = inversesqrt(r2);
-        float c = dot(D, V) * inv;
-        float r = r2 * inv;
+    float r2 = max(dot(D, D), 1e-30);
+    float inv = inversesqrt(r2);
+    float c = dot(D, V) * inv;
+    float r = r2 * inv;
 #if THIN_OCCLUDER
-        // XeGTAO: the falloff distance counts the view-axis offset 1 + compensation times,
-        // so thin occluders in front of P fade sooner.
-        float dist = length(vec3(D.xy, D.z * toc_z));
+    // XeGTAO: the falloff distance counts the view-axis offset 1 + compensation times,
+    // so thin occluders in front of P fade sooner.
+    float dist = length(vec3(D.xy, D.z * toc_z));
 #else
-        float dist = r;
+    float dist = r;
 #endif
-        float w = clamp(dist * falloff.x + falloff.y, 0.0, 1.0);
-        // Background (depth 0), P's own texel and samples on or under P's tangent plane never
-        // occlude (a texel snapped off the slice on P's own plane would, by a little).
-        w = zs > 0.0 && q != pt.p && dot(D, N) > TANGENT_EPS * r ? w : 0.0;
-        hc = max(hc, mix(low, c, w));
-    }
-    return hc;
+    float w = clamp(dist * falloff.x + falloff.y, 0.0, 1.0);
+    // Background (depth 0), P's own texel and samples on or under P's tangent plane never
+    // occlude (a texel snapped off the slice on P's own plane would, by a little).
+    w = zs > 0.0 && q != pt.p && dot(D, N) > TANGENT_EPS * r ? w : 0.0;
+    return max(hc, mix(low, c, w));
 }
 
 void main() {
@@ -72,16 +65,42 @@ void main() {
     float toc_z = u_toc_z;
     float visible = 0.0, open = 0.0;
     vec3 bent = vec3(0.0);
+    // Every march of the pixel in step (two a slice: j = 2k along slice k's direction, 2k + 1
+    // against it), sharing each step's distance and the loop's control (as bitmask.frag);
+    // each march stops at its first texel outside the image: the pattern's texels.
+    const int SLICES = NUM_DIRECTIONS / 2;
+    Slice sl[SLICES];
+    March mr[NUM_DIRECTIONS];
+    bool live[NUM_DIRECTIONS];
+    float low[NUM_DIRECTIONS], hc[NUM_DIRECTIONS];
     vec2 dir = pattern_first_direction(pt);
-    for (int d = 0; d < pattern_directions(pt) / 2; ++d, dir = pattern_next_direction(dir)) {
-        Slice sl = slice_setup(slice_direction(dir, ray_k), V, N);
-        float c2 = min(horizon_cos(pt, P, N, V, ray_k, dir, slice_low_cos(sl, 1.0), falloff, toc_z), 1.0);
-        float c1 = min(horizon_cos(pt, P, N, V, ray_k, -dir, slice_low_cos(sl, -1.0), falloff, toc_z), 1.0);
+    for (int k = 0; k < SLICES; ++k, dir = pattern_next_direction(dir)) {
+        sl[k] = slice_setup(slice_direction(dir, ray_k), V, N);
+        mr[2 * k] = pattern_march(pt, dir);
+        mr[2 * k + 1] = pattern_march(pt, -dir);
+        live[2 * k] = live[2 * k + 1] = ok;
+        hc[2 * k] = low[2 * k] = slice_low_cos(sl[k], 1.0);
+        hc[2 * k + 1] = low[2 * k + 1] = slice_low_cos(sl[k], -1.0);
+    }
+    for (int s = 1; s <= NUM_STEPS; ++s) {
+        bool any_live = false;
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) any_live = any_live || live[j];
+        if (s > pt.n || !any_live) break;
+        float t = pattern_step(mr[0], s);
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+            vec2 fq = pattern_texel_at(mr[j], t);
+            ivec2 q = ivec2(fq);
+            live[j] = live[j] && !pattern_outside(q);
+            if (live[j]) hc[j] = horizon_sample(pt, P, N, V, ray_k, fq, q, low[j], hc[j], falloff, toc_z);
+        }
+    }
+    for (int k = 0; k < (ok ? SLICES : 0); ++k) {
+        float c2 = min(hc[2 * k], 1.0), c1 = min(hc[2 * k + 1], 1.0);
         // h2 = acos(c2) >= 0, h1 = -acos(c1) <= 0: the visible arc [h1, h2].
-        visible += sl.np_len * (slice_cumulative_cos(sl, c2, 1.0) - slice_cumulative_cos(sl, c1, -1.0));
-        open += sl.np_len * slice_open(sl);
+        visible += sl[k].np_len * (slice_cumulative_cos(sl[k], c2, 1.0) - slice_cumulative_cos(sl[k], c1, -1.0));
+        open += sl[k].np_len * slice_open(sl[k]);
 #if BENT_NORMALS
-        bent += slice_bent(sl, V, -acos(c1), acos(c2));
+        bent += slice_bent(sl[k], V, -acos(c1), acos(c2));
 #endif
     }
     float ao = open > 0.0 ? visible / open : 1.0;

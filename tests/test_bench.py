@@ -144,6 +144,7 @@ def _draw(renderer, pair, shader, s, **defines):
         pat = constants.slice_pattern(s.ao, s.gtao)
         spec = fullscreen_spec(shader, **constants.hbao_defines(pat, s.hbao.__class__(quality="normal")),
                                **constants.depth_grid_define(tech, s.ao, s.gtao), **({"DUAL_LAYER": 1} if dual else {}),
+                               LOCKSTEP=1,
                                **defines)
         uniforms = constants.pattern_uniforms(pat, constants.slice_reach(tech, s.gtao, pair.radius), cam, *size)
     else:

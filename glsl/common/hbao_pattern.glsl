@@ -120,14 +120,29 @@ vec2 pattern_position(vec2 fq) {
 #endif
 }
 
+// Step s's distance along a march, in units of its vector (pattern_texel_at): the same for
+// every march of the pixel, so marches taken in step share it.
+float pattern_step(March m, int s) {
+#ifdef SAMPLE_POWER
+    return crowd((float(s) + m.jit) * m.inv_n1);
+#else
+    return float(s);
+#endif
+}
+
+// The texel read at distance t (pattern_step) of march m.
+vec2 pattern_texel_at(March m, float t) {
+#ifdef SAMPLE_POWER
+    return floor(m.base + m.reach * t);
+#else
+    return floor(m.base + m.delta * t);
+#endif
+}
+
 // The texel read at step s, snapped to the texel centre that is read; as a float position
 // too, so a caller needs no int-to-float conversion.
 vec2 pattern_texel_f(March m, int s) {
-#ifdef SAMPLE_POWER
-    return floor(m.base + m.reach * crowd((float(s) + m.jit) * m.inv_n1));
-#else
-    return floor(m.base + m.delta * float(s));
-#endif
+    return pattern_texel_at(m, pattern_step(m, s));
 }
 
 // Every depth read of a march goes through pattern_fetch. With COUNT_FETCHES defined the

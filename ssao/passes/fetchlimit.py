@@ -26,7 +26,7 @@ def run_slices(lib, fbo, depth, normal, jitter, ao, gtao, technique, radius, cam
     w, h = full_size
     pat = constants.slice_pattern(ao, gtao)
     reach = constants.slice_reach(technique, gtao, radius)
-    extra = constants.depth_grid_define(technique, ao, gtao)
+    extra = {"LOCKSTEP": 1, **constants.depth_grid_define(technique, ao, gtao)}  # the engines' loop
     if depth2 is not None:
         extra["DUAL_LAYER"] = 1
     draw_pattern_pass("fetchlimit.frag", constants.pattern_uniforms(pat, reach, camera, w, h),
