@@ -298,6 +298,14 @@ class Renderer:
                 frame.bent_normal = self._read_bent(crop, ao_s.half_res, frame.depth)
         return frame
 
+    def read_composite(self) -> np.ndarray:
+        """The last frame's composite (Frame.color: RGB colour x AO, top row first), read alone:
+        for a caller that rendered with read_back=False and shows the picture only (ssao view)."""
+        t = self._targets
+        x0, y0, w, h = t["fbo_out"].extra or (0, 0, t["fbo_out"].width, t["fbo_out"].height)
+        raw = t["fbo_out"].read(viewport=(x0, y0, w, h), components=3, dtype="f4")
+        return np.frombuffer(raw, dtype=np.float32).reshape(h, w, 3)[::-1]
+
     def _read_bent(self, crop, half_res, depth):
         x0, y0, w, h = crop
         tex = self.ao_stage.bent

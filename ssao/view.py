@@ -377,8 +377,10 @@ class ViewApp:
         print(text, flush=True)
 
     # --- rendering -----------------------------------------------------------------------
-    def render(self, settings, preview: bool):
-        """Render, show and (full frames) keep the frame. Returns the frame or None."""
+    def render(self, settings, preview: bool, read_back: bool = False):
+        """Render, show and (full frames) keep the frame. Returns the frame or None. Only the
+        picture is read back unless `read_back` (or a debug view): the frame's images then
+        stay on the GPU (frame.color is None), and full_frame() renders again to save them."""
         from .images import png_pixels
         from .outputs import main_image
 
@@ -388,8 +390,12 @@ class ViewApp:
         try:
             scene, camera = self.scene_and_camera()  # UserError: e.g. moved behind the camera
             with contextlib.redirect_stderr(captured):
-                frame = self.renderer.render(scene, camera, settings)
-            pixels = png_pixels(main_image(frame, settings))
+                if settings.debug_view or read_back:
+                    frame = self.renderer.render(scene, camera, settings)
+                    pixels = png_pixels(main_image(frame, settings))
+                else:  # the picture alone, read without the frame's other images (full_frame reads them)
+                    frame = self.renderer.render(scene, camera, settings, read_back=False)
+                    pixels = png_pixels(self.renderer.read_composite())
         except UserError as exc:
             self.failed_key = key
             self.fail(str(exc), "render")
@@ -487,9 +493,9 @@ class ViewApp:
     def full_frame(self):
         """The frame at full settings for the current camera, rendered now if the last one
         was a preview or is stale."""
-        if self.frame is not None and self.frame_key == self.key(self.settings):
+        if self.frame is not None and self.frame.color is not None and self.frame_key == self.key(self.settings):
             return self.frame
-        return self.render(self.settings, preview=False)
+        return self.render(self.settings, preview=False, read_back=True)
 
     # --- window and input ----------------------------------------------------------------
     def _open_window(self):
