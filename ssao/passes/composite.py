@@ -3,8 +3,12 @@ edge pixels; with --blur-mode detail, by the detail weights of glsl/common/detai
 from __future__ import annotations
 
 from .. import constants
+from ..shaders import ProgramSpec
 from .blur import pow2_define
 from .common import draw_fullscreen, fullscreen_spec
+
+BLOCK = 8  # composite_half.comp's work group: 8 x 8 AO texels, 16 x 16 pixels
+USE_COMPUTE = True  # the half-res detail composite as composite_half.comp where it applies
 
 
 def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: bool = True, ortho: bool = False,
@@ -30,5 +34,30 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
         if per_sample:
             textures["u_normal_ms"] = normal_ms
         uniforms.update({**constants.view_uniforms(camera, *depth.size), **constants.detail_uniforms(blur)})
+        if not per_sample and USE_COMPUTE and normal is not None and lib.ctx.version_code >= 430:
+            return _run_blocks(lib, fbo, textures, uniforms, blur, camera)
     draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0, detail and camera.is_ortho,
                               pow2_define(blur, detail)), fbo, textures, uniforms)
+
+
+def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None) -> ProgramSpec:
+    return ProgramSpec.make(compute="composite_half.comp", DETAIL_NORMAL_WEIGHT=int(normal_weight),
+                            DETAIL_ORTHO=int(ortho), **(pow2 or {}))
+
+
+def _run_blocks(lib, fbo, textures, uniforms, blur, camera) -> None:
+    """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) into
+    `fbo`'s colour target, over its region (fbo.extra: the crop) or all of it."""
+    spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True))
+    region = fbo.extra or (0, 0, fbo.width, fbo.height)
+    values = dict(uniforms, u_region=tuple(int(v) for v in region))
+    for unit, (name, tex) in enumerate(textures.items()):
+        tex.use(location=unit)
+        values[name] = unit
+    prog = lib.set_uniforms(spec, values)
+    out = fbo.color_attachments[0]
+    out.bind_to_image(0, read=False, write=True)
+    x, y, w, h = region
+    groups = (-(-((w + 1) // 2) // BLOCK), -(-((h + 1) // 2) // BLOCK))
+    prog.run(*groups)
+    lib.ctx.memory_barrier()

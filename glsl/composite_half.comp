@@ -1,0 +1,87 @@
+#version 450 core
+// Composite of a half-res AO with the detail upsample (composite.frag with UPSAMPLE and DETAIL,
+// one sample a pixel) as a compute shader: one invocation for the 2x2 full-res pixels 2c ..
+// 2c + 1 of AO texel c, which read the same 2x2 AO texels c .. c + 1. A pixel weighs only
+// the texels with a bilinear weight (common/upsample.glsl: pixel 2c + (i, j) those from c to
+// c + (i, j)), so the block evaluates 9 detail weights where four fragments evaluate 16, and
+// fetches the texels' normals once. The result is composite.frag's.
+// Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl).
+layout(local_size_x = 8, local_size_y = 8) in;
+#include "common/view.glsl"
+#include "common/detail_weight.glsl"
+#include "common/upsample.glsl"
+uniform sampler2D u_color;
+uniform sampler2D u_ao;      // half-res RG: AO, its depth
+uniform sampler2D u_depth;
+uniform sampler2D u_normal;
+uniform float u_use_ao;
+uniform ivec4 u_region;      // the full-res pixels to write (x, y, w, h; x and y even)
+layout(rgba32f, binding = 0) uniform writeonly image2D u_out;  // RGB colour x AO, A the AO
+
+// Pixel 2c + o of the block: its upsampled AO from the texels (a, d, q, nq), composited.
+void shade(ivec2 c, ivec2 o, ivec2 hi, vec4 a, vec4 d, ivec2 q[4], vec3 nq[4], vec4 ray_k) {
+    ivec2 p = 2 * c + o;
+    if (any(greaterThanEqual(p, hi))) return;
+    float z = texelFetch(u_depth, p, 0).r;
+    float ao = 1.0;
+    if (z > 0.0) {
+        vec3 N = detail_normal(u_normal, p);
+        DetailPlane pl = detail_plane(ray_k, N, u_sharpness / z, p, z);
+#if DETAIL_NORMAL_WEIGHT
+        vec3 nc = detail_gl(N);
+#endif
+        vec2 f = vec2(o) * 0.5;
+        vec4 wb = vec4((1.0 - f.x) * f.y, f.x * f.y, f.x * (1.0 - f.y), (1.0 - f.x) * (1.0 - f.y));
+        vec4 w = vec4(0.0);
+        const ivec2 OFF[4] = ivec2[4](ivec2(0, 1), ivec2(1, 1), ivec2(1, 0), ivec2(0, 0));
+        for (int i = 0; i < 4; ++i) {
+            // texel c + OFF[i] weighs on pixel 2c + o only where OFF[i] <= o
+            if (OFF[i].x > o.x || OFF[i].y > o.y) continue;
+            float x = detail_plane_x(pl, q[i], d[i]);
+            float lw = -x * x;
+#if DETAIL_NORMAL_WEIGHT
+#ifdef DETAIL_POW2
+            float wn = detail_normal_weight(nc, nq[i]);
+#else
+            float wn = 1.0;
+            lw += detail_normal_log(nc, nq[i]);
+#endif
+#else
+            float wn = 1.0;
+#endif
+            w[i] = d[i] > 0.0 ? wb[i] * exp2(lw) * wn : 0.0;
+        }
+        ao = upsample_mean(a, mix(vec4(1e30), abs(d - z), greaterThan(d, vec4(0.0))), wb, w, z);
+    }
+    ao = mix(1.0, ao, u_use_ao);
+    imageStore(u_out, p, vec4(texelFetch(u_color, p, 0).rgb * ao, ao));
+}
+
+void main() {
+    ivec2 c = ivec2(gl_GlobalInvocationID.xy) + (u_region.xy >> 1);
+    ivec2 lo = u_region.xy, hi = u_region.xy + u_region.zw;  // [lo, hi) of the pixels
+    if (any(greaterThanEqual(2 * c, hi))) return;
+    ivec2 size = textureSize(u_ao, 0);
+    // The 2x2 texels from c, in common/upsample.glsl's order: (0,1) (1,1) (1,0) (0,0).
+    const ivec2 OFF[4] = ivec2[4](ivec2(0, 1), ivec2(1, 1), ivec2(1, 0), ivec2(0, 0));
+    vec4 a, d;
+    ivec2 q[4];
+    vec3 nq[4];
+    for (int i = 0; i < 4; ++i) {
+        ivec2 t = min(c + OFF[i], size - 1);  // clamped as the gather is
+        vec2 v = texelFetch(u_ao, t, 0).rg;
+        a[i] = v.x;
+        d[i] = v.y;
+        q[i] = min(t * 2, u_full_size - 1);
+#if DETAIL_NORMAL_WEIGHT
+        nq[i] = texelFetch(u_normal, q[i], 0).xyz;
+#endif
+    }
+    vec4 ray_k = ray_coefficients();
+    // The four pixels, each with its constant offset o (so that the texels it skips are known
+    // at compile time).
+    shade(c, ivec2(0, 0), hi, a, d, q, nq, ray_k);
+    shade(c, ivec2(1, 0), hi, a, d, q, nq, ray_k);
+    shade(c, ivec2(0, 1), hi, a, d, q, nq, ray_k);
+    shade(c, ivec2(1, 1), hi, a, d, q, nq, ray_k);
+}
