@@ -98,7 +98,11 @@ def render_plan(renderer, plan: RenderPlan, scene, camera):
     the images to write, as (path, array) pairs."""
     from ssao.outputs import aov, debug_view
 
-    frame = renderer.render(scene, camera, plan.settings, bent_normals="bent_normal" in plan.aovs)
+    # The composite alone where nothing else is written (the frame's other read-backs cost
+    # a tenth of a second at 1600x1200).
+    only_color = not plan.aovs and not plan.settings.debug_view
+    frame = renderer.render(scene, camera, plan.settings, bent_normals="bent_normal" in plan.aovs,
+                            read_back="color" if only_color else True)
     debug = plan.settings.debug_view
     main_img = debug_view(frame, debug) if debug else frame.color
     return frame, [(plan.output, main_img)] + [(p, aov(frame, k, p)) for k, p in plan.aovs.items()]

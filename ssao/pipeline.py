@@ -241,7 +241,10 @@ class Renderer:
                *, read_back: bool = True, bent_normals: bool = False, **overrides) -> Frame:
         """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
         keyword overrides use the flat setting names (`quality="high"`, `directions=8`).
-        `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal."""
+        `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal.
+        `read_back`: True reads every image into the Frame; "color" the composite alone
+        (Frame.color and Frame.ao; the others stay None: the output of a plain `ssao render`);
+        False none (the frame stays on the GPU)."""
         self.make_current()
         settings = settings or RenderSettings()
         if overrides:
@@ -292,7 +295,9 @@ class Renderer:
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,
             t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam))
         frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
-        if read_back:
+        if read_back == "color":
+            self._read_back(frame, t, crop, use_ao, edges, composite_only=True)
+        elif read_back:
             self._read_back(frame, t, crop, use_ao, edges)
             if bent_normals:
                 frame.bent_normal = self._read_bent(crop, ao_s.half_res, frame.depth)
@@ -316,7 +321,7 @@ class Renderer:
             b = np.repeat(np.repeat(b, 2, 0), 2, 1)[:h, :w]
         return np.where((depth > 0)[..., None], b[::-1], np.float32(0.0)).astype(np.float32)
 
-    def _read_back(self, frame, t, crop, use_ao, edges):
+    def _read_back(self, frame, t, crop, use_ao, edges, composite_only=False):
         x0, y0, w, h = crop  # the requested image inside the render targets (all of them
         # without a guard band); x0 and y0 are even, so a half-res texture crops at x0/2, y0/2
 
@@ -341,6 +346,8 @@ class Renderer:
         out = view(t["fbo_out"], 0, 4)
         frame.color = np.array(out[..., :3], order="C", copy=True)
         frame.ao = np.array(out[..., 3], order="C", copy=True)
+        if composite_only:
+            return
         scene_fbo = t.get("fbo_color") or t["fbo_scene"]
         frame.scene_color = np.divide(view(scene_fbo, 0, 3, "f1"), np.float32(255.0), dtype=np.float32)
         res_fbo = t.get("fbo_resolve")
