@@ -44,6 +44,7 @@ struct SliceFrame {
     float w0;     // P . axis
     float shear;  // (N . axis) / |n_p|: v = D . n_p / |n_p| + shear w, for |D|
     float tiny;   // 1e-6 z in v's units: P's own texel, (u, v) = (0, 0) but for rounding, never occludes
+    float eps2;   // (TANGENT_EPS / |n_p|)^2: the tangent test in v's units
 #if ORTHO
     vec2 kz;      // e_lo.z, n.z: the depth's term (orthographic: the point is (ray xy, z))
     float wz;     // axis.z
@@ -81,6 +82,7 @@ SliceFrame slice_frame(Slice sl, vec3 V, vec3 N, Pattern pt, vec4 ray_k) {
     f.w0 = pt.z * aw;
 #endif
     f.tiny = 1e-6 * pt.z / max(sl.np_len, 1e-6);
+    f.eps2 = TANGENT_EPS * TANGENT_EPS / max(sl.np_len * sl.np_len, 1e-12);
     f.shear = dot(n, sl.axis);
     return f;
 }
@@ -125,13 +127,14 @@ int sector_of(float u, float d) {
 }
 
 // The sectors of the interval from the front (u, v) = f to the back b of a sample, if the
-// front lies within R (r2: its squared distance) above P's tangent plane (v > 0, with the
-// margin TANGENT_EPS). A back under the tangent plane counts as the hemisphere's edge on the
+// front lies within R (r2: its squared distance, |D|^2) above P's tangent plane by more than
+// TANGENT_EPS |D|: D . N = v |n_p|, so v > 0 and v^2 > (TANGENT_EPS / |n_p|)^2 |D|^2, no
+// square root (and v over the 1e-6 z margin that keeps P's own texel open). A back under the tangent plane counts as the hemisphere's edge on the
 // sample's side (`side_end`: sector 32 for the + side, 0 for the - side), as the angle from V
 // is clamped to the hemisphere in gtao_bitmask_math.md.
 uint interval_bits(SliceFrame fr, vec2 f, vec2 b, float r2, float radius2, int side_end) {
     float df = abs(f.x) + f.y;
-    bool inside = r2 < radius2 && f.y > fma(TANGENT_EPS, df, fr.tiny);
+    bool inside = r2 < radius2 && f.y > fr.tiny && f.y * f.y > fr.eps2 * r2;
     int sb = b.y < 0.0 ? side_end : sector_of(b.x, abs(b.x) + b.y + 1e-30);
     return inside ? sector_range(sector_of(f.x, df), sb) : 0u;
 }

@@ -206,7 +206,7 @@ def bitmask(depth, normal_gl, proj, jitter, *, radius, slices, steps, thickness,
                 Db = buf.view_pos(qx, qy, zs + thick) - buf.P
                 own = (qx == buf.xs) & (qy == buf.ys)
                 u, v = _dot(D, e_lo), _dot(D, n_dir)
-                above = v > TANGENT_EPS * (np.abs(u) + v)  # over P's tangent plane
+                above = _dot(D, buf.N) > TANGENT_EPS * np.linalg.norm(D, axis=-1)  # over P's tangent plane
                 inside = alive & (zs > 0) & ~own & above & (_dot(D, D) < radius * radius)
 
                 def boundary(uu, vv):  # the boundary nearest the diamond angle
