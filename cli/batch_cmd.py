@@ -14,11 +14,12 @@ Render every job of JOBS, a JSON Lines file with one render a line, e.g.
 The keys are `ssao render`'s long flag names with _ for - (`ssao batch --list-keys`), and
 each value means what the flag means: a string or number as the flag's text, a list for the
 comma-separated flags (orbit, translate), true/false for on/off flags (half_res, blur, ao,
-diffuse). Relative outputs land under --out (folders are made); the default output is
-SCENE-NAME.png; scenes are bundled names or paths from the current folder, as for `ssao
-render`. Render flags given to `ssao batch` itself apply to every job, and a key on a line
-replaces them. With --turntable N, the positional arguments are scenes: the jobs for N
-views around each (SCENE/SCENE_000.png...) are written to DIR/turntable.jsonl and run.
+diffuse). Relative outputs land under --out (folders are made); the default output is the
+scene's name + .png (nave.png, chair.png for chair.glb); scenes are bundled names or paths
+from the current folder, as for `ssao render`. Render flags given to `ssao batch` itself
+apply to every job, and a key on a line replaces them. With --turntable N, the positional
+arguments are scenes: the jobs for N views around each (SCENE/SCENE_000.png...) are written
+to DIR/turntable.jsonl and run.
 
 Each worker keeps one GL context, compiles each program once and keeps the last few scenes
 in memory. DIR/manifest.jsonl records every job: its key (the job, the scene files' sha256

@@ -11,18 +11,26 @@ from .options import add_render_options, add_scene_index_option, camera_controls
 SIZE_DEFAULT = "400x300"
 
 
+def builtin_summary() -> tuple[int, str]:
+    """(how many, their labels) of the built-in candidates, for the help: from the table itself."""
+    from ssao.compare import CANDIDATES
+
+    return len(CANDIDATES), ", ".join(label for _, label, _ in CANDIDATES)
+
+
 def register(sub) -> None:
+    count, labels = builtin_summary()
     p = sub.add_parser(
         "compare", help="measure each technique against the ray-traced ground truth",
-        description="Render HBAO low/normal/high, the ray-march engine, GTAO and the visibility bitmask at each "
-                    "quality (low/medium/high/ultra), and the ray-traced ground truth "
+        description=f"Render the {count} built-in candidates ({labels}) and the ray-traced ground truth "
                     "(`ssao reference`), all at the same size and camera. Writes DIR/sheet.png (labelled tiles "
                     "and error heatmaps), DIR/metrics.md and DIR/metrics.json: MAE, RMSE, PSNR, SSIM and "
                     "Pearson correlation over surface pixels, raw and after the best affine fit a*x+b of "
                     "candidate to truth, with each technique's AO time. Render flags apply to every candidate. "
                     "With several scenes (or --eval-set) each gets DIR/SCENE/, and DIR/summary.md, "
                     "DIR/summary.json and DIR/pareto.png compare the candidates across scenes (per scene, mean "
-                    "and worst). --candidate/--candidates replace the four built-in candidates. Truths are "
+                    "and worst). "
+                    f"--candidate/--candidates replace the {count} built-in candidates. Truths are "
                     "cached on disk ($SSAO_CACHE_DIR/references, default ~/.cache/ssao/references).")
     p.add_argument("scenes", nargs="*", metavar="SCENE",
                    help="bundled scene names, named views (`ssao models`) or scene files (default: nave)")

@@ -78,7 +78,8 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
     g.add_argument("--edge-threshold", type=float, default=None, metavar="T",
                    help=f"Sobel edge threshold on relative depth for the MSAA edge path; 0 disables it (default: {_MS.edge_threshold})")
     g.add_argument("--diffuse", dest="diffuse", action="store_true", default=None,
-                   help="shaded green colour (default; the whitepaper's Show Diffuse)")
+                   help="the shaded base colour: the materials' (factors, textures, vertex colours), else the "
+                        "sample's green (default; the whitepaper's Show Diffuse)")
     g.add_argument("--no-diffuse", dest="diffuse", action="store_false", help="uniform white colour")
     g.add_argument("--cull-back-faces", dest="cull_back_faces", action="store_true", default=None,
                    help="cull back faces of single-sided materials (glTF doubleSided false), as glTF "

@@ -16,7 +16,8 @@ def register(sub) -> None:
                     "can check both renderers saw the same surface. Prints the Monte Carlo noise.")
     add_scene_argument(p)
     p.add_argument("-o", "--output", default=None, metavar="OUT",
-                   help="AO image: .exr (float), .tif (16-bit) or .png (8-bit) (default: SCENE-NAME_reference.exr)")
+                   help="AO image: .exr (float), .tif (16-bit) or .png (8-bit) (default: the scene's name + "
+                        "_reference.exr: nave_reference.exr)")
     p.add_argument("--depth-out", default=None, metavar="PATH",
                    help="linear eye depth, 0 = background (raw in EXR, scaled to [0,1] in PNG/TIFF) "
                         "(default: OUT's stem + _depth + OUT's extension, next to OUT)")

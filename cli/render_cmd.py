@@ -20,7 +20,7 @@ def register(sub) -> None:
                                    "Outputs: .png (8-bit), .exr (float), .tif (16-bit), written atomically.")
     add_scene_argument(p)
     p.add_argument("-o", "--output", default=None, metavar="OUT",
-                   help="output image (default: SCENE-NAME.png in the current folder)")
+                   help="output image (default: the scene's name + .png in the current folder: nave.png, chair.png for chair.glb)")
     for k in AOV_FLAGS:
         what = {"ao": "final AO buffer, 1 = unoccluded (float in EXR, 8-bit in PNG)",
                 "depth": "linear eye depth (raw in EXR, 0 = background; scaled to [0,1] in PNG)",
@@ -59,7 +59,7 @@ class RenderPlan:
 
 def plan(args, *, out_dir=None, make_folders: bool = False) -> RenderPlan:
     """Validate the flags (settings, scene path, output paths) without GL. `out_dir`: the folder
-    relative outputs (and the default SCENE-NAME.png) land in; default the current one.
+    relative outputs (and the default output, the scene's name + .png) land in; default the current one.
     `make_folders`: output folders under `out_dir` may be missing (the caller makes them
     once everything is valid, as `ssao batch` does); nothing is made here."""
     from ssao import images

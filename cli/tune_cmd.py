@@ -11,23 +11,26 @@ SIZE_DEFAULT = "640x480"
 
 
 def register(sub) -> None:
+    from ssao.tune import DEFAULT_WORST_DROP, MIN_GAIN
+
     p = sub.add_parser(
         "tune", help="search a technique's parameters against the ray-traced truth, write a preset",
         description="Coordinate search over the parameters of --technique (the table in ssao/tune_space.toml, "
                     "or --space FILE) from the settings the flags and --preset give, scored against the "
                     "cached ray-traced truth of each scene (as `ssao compare`). Objective: the mean affine "
-                    "Pearson r over the scenes; a step is only taken if it raises the mean by at least 0.0005 "
+                    f"Pearson r over the scenes; a step is only taken if it raises the mean by at least {MIN_GAIN:g} "
                     "and the worst scene's r stays at or above --worst-floor (default: the start's worst r "
-                    "minus 0.01). Prints every step's score; writes the best point as a preset TOML that "
+                    f"minus {DEFAULT_WORST_DROP:g}). Prints every step's score; writes the best point as a preset TOML that "
                     "--preset reads. Deterministic.")
     p.add_argument("scenes", nargs="*", metavar="SCENE",
                    help="bundled scene names, named views (`ssao models`) or scene files")
     p.add_argument("-o", "--output", required=True, metavar="PRESET.toml", help="the preset to write")
     p.add_argument("--eval-set", action="store_true", help="add the evaluation set of views (ssao/views.toml)")
     p.add_argument("--budget", type=int, default=40, metavar="N",
-                   help="at most N evaluations (each renders every scene once) (default: 40)")
+                   help="at most N evaluations (each renders every scene once) (default: %(default)s)")
     p.add_argument("--worst-floor", type=float, default=None, metavar="R",
-                   help="the worst scene's r a step may not go below (default: the start's worst minus 0.01)")
+                   help=f"the worst scene's r a step may not go below (default: the start's worst minus "
+                        f"{DEFAULT_WORST_DROP:g})")
     p.add_argument("--space", default=None, metavar="FILE",
                    help="parameter table (default: the bundled ssao/tune_space.toml)")
     p.add_argument("--spp", type=int, default=1024, metavar="N", help="ground-truth rays per pixel (default: 1024)")

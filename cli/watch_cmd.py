@@ -18,7 +18,8 @@ def register(sub) -> None:
                     "Ctrl-C stops.")
     add_scene_argument(p)
     p.add_argument("-o", "--output", default=None, metavar="OUT",
-                   help="image rewritten after each good render (default: SCENE-NAME.png in the current folder)")
+                   help="image rewritten after each good render (default: the scene's name + .png in the current folder: nave.png, "
+                        "chair.png for chair.glb)")
     p.add_argument("--max-renders", type=int, default=None, metavar="N",
                    help="stop after N render attempts, counting the first (for scripts and tests; default: never)")
     add_render_options(p, size_default=SIZE_DEFAULT)

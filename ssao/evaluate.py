@@ -38,7 +38,8 @@ class CandidateSpec:
 
 
 def builtin_candidates() -> list[CandidateSpec]:
-    """The candidates of a plain `ssao compare`: HBAO low, normal, high and the ray-march."""
+    """The candidates of a plain `ssao compare`: ssao.compare.CANDIDATES (HBAO's levels, the
+    ray-march, and GTAO's and the bitmask's levels)."""
     from .compare import CANDIDATES
 
     return [CandidateSpec(k, label, dict(o)) for k, label, o in CANDIDATES]
