@@ -25,19 +25,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from .errors import UserError
+from .version import ssao_version
 
 MANIFEST = "manifest.jsonl"
 SCENE_CACHE = 4  # scenes each worker keeps loaded
 CRASH_HOOK = "_SSAO_BATCH_TEST_CRASH"  # tests: a local worker exits hard once, when this file is absent
 
 
-def ssao_version() -> str:
-    from importlib import metadata
-
-    try:
-        return metadata.version("ssao")
-    except metadata.PackageNotFoundError:  # a source tree that was never installed
-        return "unknown"
 
 
 # --- scene files and keys ---------------------------------------------------------------

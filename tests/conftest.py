@@ -121,6 +121,7 @@ OPTIONAL_SYSTEM = {
     "osmesa": ("OSMesa", "libosmesa6", _osmesa_loads),
     "xvfb": ("Xvfb", "xvfb", lambda: shutil.which("Xvfb") is not None),
     "xdotool": ("xdotool", "xdotool", lambda: shutil.which("xdotool") is not None),
+    "zsh": ("zsh", "zsh", lambda: shutil.which("zsh") is not None),  # `ssao completion zsh`
 }
 _available: dict[str, bool] = {}
 
