@@ -31,7 +31,9 @@ def register(sub) -> None:
                    help="while the camera moves, a full frame slower than F fps is previewed at a lower size, "
                         "and refined when the camera stops; 0: always full frames (default: 10)")
     s.add_argument("--timings", action="store_true",
-                   help="on closing, print the per-pass GPU times of the last full frame, as `ssao render --timings`")
+                   help="on closing, print the per-pass GPU times of the last full frame, as `ssao render "
+                        "--timings` (previews while the camera moves, as under --spin, are not full frames), "
+                        "or why no frame was rendered")
     s.add_argument("--no-watch", action="store_true",
                    help="do not watch the shader, scene and preset files (R still reloads the shaders)")
     # The defaults of `ssao render`, --size included: the same flags give the same image. A

@@ -255,6 +255,8 @@ class ViewApp:
         self.errors: dict = {}                    # "shader" / "render" / "input" -> text, shown in red
         self.warned: set[str] = set()
         self.frame = None                         # the last full frame (None after a preview)
+        self.last_full = None                     # (timings, frame number) of the last full frame, kept
+                                                  # through later previews: --timings prints it
         self.frame_key = None                     # what it was rendered from
         self.shown_key = None                     # what the displayed image was rendered from
         self.dirty = True
@@ -420,6 +422,7 @@ class ViewApp:
             self._full_times = (self._full_times + [seconds])[-2:]
             self.full_seconds = min(self._full_times) if len(self._full_times) > 1 else 0.0
             self.frame, self.frame_key = frame, key
+            self.last_full = (dict(frame.timings), self.frames + 1)
             self.errors.pop("render", None)
         return frame
 
@@ -713,7 +716,9 @@ class ViewApp:
                 for k, what in KEYS_HELP:
                     imgui.bullet_text(f"{k}: {what}")
         imgui.end()
-        if below >= BELOW_VIEW_MIN:
+        if self.shown_key is None and self.errors:
+            self._draw_no_image(win_w, win_h)
+        elif below >= BELOW_VIEW_MIN:
             imgui.set_next_window_pos((0, self.view_size[1]))
             imgui.set_next_window_size((max(1, win_w - PANEL_WIDTH), below))
             imgui.begin("##below", None, flags | imgui.WindowFlags_.no_title_bar)
@@ -726,6 +731,35 @@ class ViewApp:
                 imgui.text(row)
             self._draw_messages()
             imgui.end()
+
+    def no_image_reason(self) -> str:
+        """Why the view has shown no image yet: the first line of the error that stopped it."""
+        text = self.errors.get("render") or self.errors.get("shader") or next(iter(self.errors.values()), "")
+        return (text.splitlines() or ["no frame rendered"])[0]
+
+    def _draw_no_image(self, win_w, win_h) -> None:
+        """No frame rendered yet (e.g. shaders broken from the start): the error, in red, in the
+        whole column left of the panel, where the image would be, with what to do and the keys;
+        the panel stays usable."""
+        imgui = self.imgui
+        flags = (imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+                 | imgui.WindowFlags_.no_title_bar)
+        imgui.set_next_window_pos((0, 0))
+        imgui.set_next_window_size((max(1, win_w - PANEL_WIDTH), win_h))
+        imgui.begin("##no-image", None, flags)
+        imgui.push_style_color(imgui.Col_.text, (1.0, 0.35, 0.3, 1.0))
+        imgui.text_wrapped("no image: the first render failed")
+        for text in self.errors.values():
+            imgui.text_wrapped(text)
+        imgui.pop_style_color()
+        imgui.text_wrapped("Fix the shader (saved files are reloaded; R reloads them all) or change a "
+                           "setting in the panel.")
+        if self.status:
+            imgui.text_wrapped(self.status)
+        imgui.separator()
+        for k, what in KEYS_HELP:
+            imgui.text_wrapped(f"{k}: {what}")
+        imgui.end()
 
     def _draw_messages(self) -> None:
         imgui = self.imgui
@@ -844,10 +878,13 @@ class ViewApp:
         print(f"view: {self.frames} frames, {self.renders} renders ({self.previews} previews) in {elapsed:.2f} s: "
               f"{fps:.1f} fps", flush=True)
         print(f"camera: {self.controls.flags()}", flush=True)
-        if args.timings and self.frame is not None:
-            from ssao.cli.render_cmd import print_timings
-
-            print_timings(self.frame.timings)
+        if args.timings:
+            self._print_timings()
+        if self.shown_key is None:
+            # Nothing was ever shown (shaders broken from the start, a scene that cannot be
+            # drawn): the session failed, whatever the window showed meanwhile.
+            print(f"error: ssao view closed without rendering a frame: {self.no_image_reason()}", file=sys.stderr)
+            return 2
         if args.screenshot:
             frame = self.full_frame()
             if frame is None:
@@ -859,6 +896,22 @@ class ViewApp:
             write_image(args.screenshot, main_image(frame, self.settings))
             print(args.screenshot, flush=True)
         return 0
+
+    def _print_timings(self) -> None:
+        """--timings: the passes of the last full frame, whatever followed it (--spin previews),
+        or why there is none."""
+        from ssao.cli.render_cmd import print_timings
+
+        if self.last_full is None:
+            why = (f"every render failed: {self.no_image_reason()}" if self.renders == 0 else
+                   "every frame was a preview while the camera moved (--preview-fps 0 renders full frames)")
+            print(f"timings: no full frame was rendered: {why}", flush=True)
+            return
+        timings, number = self.last_full
+        w, h = self.settings.size
+        print(f"timings of the last full frame (frame {number} of {self.frames}, {w}x{h}):", flush=True)
+        print_timings(timings)
+        sys.stdout.flush()
 
     def _save_window(self, path, fb_w, fb_h) -> None:
         """The whole window (view and panel) as drawn, before the swap."""

@@ -582,3 +582,65 @@ def test_shader_typo_is_reported_with_file_line_and_survived(xdisplay, tmp_path,
     window = images.read_image(tmp_path / "window.png")
     red = (window[..., 0] > 0.8) & (window[..., 1] < 0.5) & (window[..., 2] < 0.5)
     assert red.sum() > 100, red.sum()
+
+
+def _glsl_copy(tmp_path) -> Path:
+    glsl = tmp_path / "glsl"
+    shutil.copytree(Path(images.__file__).resolve().parents[1] / "glsl", glsl)
+    return glsl
+
+
+def _red(window) -> np.ndarray:
+    return (window[..., 0] > 0.8) & (window[..., 1] < 0.5) & (window[..., 2] < 0.5)
+
+
+@pytest.mark.needs_system("xvfb", "xdotool")
+def test_shaders_broken_from_the_start_keep_a_window_with_the_error_and_exit_2(xdisplay, tmp_path):
+    glsl = _glsl_copy(tmp_path)
+    typo_line = _typo(glsl)
+    v = View(xdisplay, "room", *SIZE, "--glsl-dir", glsl, "--window-screenshot", tmp_path / "window.png",
+             "--timings", cwd=tmp_path)
+    v.wait_for(v.out, "opened room.glb")
+    line = v.wait_for(v.err, "bitmask.frag:")
+    assert line.startswith(f"error: glsl/bitmask.frag:{typo_line}:") and "not_declared_anywhere" in line, line
+    assert v.proc.poll() is None  # the window stays open
+    v.xdotool("mousemove", "--window", "WID", 80, 60, "key", "Escape")
+    assert v.close() == 2, v.err
+    # the reason, last, as one error line; --timings says why it has nothing to print
+    assert v.err[-1].startswith("error: ssao view closed without rendering a frame: glsl/bitmask.frag:"), v.err
+    assert any(l.startswith("timings: no full frame was rendered: every render failed: glsl/bitmask.frag:")
+               for l in v.out), v.out
+    window = images.read_image(tmp_path / "window.png")
+    red = _red(window)
+    assert red[:120, :160].sum() > 100, red[:120, :160].sum()  # the error, where the image would be
+    assert window.shape[1] >= 160 + 300 and window[:, 200:].std() > 0.05  # and the panel beside it
+
+
+@pytest.mark.needs_system("xvfb", "xdotool")
+def test_shaders_fixed_after_a_broken_start_render_and_exit_0(xdisplay, tmp_path):
+    glsl = _glsl_copy(tmp_path)
+    good = (glsl / "bitmask.frag").read_text()
+    _typo(glsl)
+    shot = tmp_path / "shot.png"
+    v = View(xdisplay, "room", *SIZE, "--glsl-dir", glsl, "--screenshot", shot, cwd=tmp_path)
+    v.wait_for(v.err, "bitmask.frag:")
+    (glsl / "bitmask.frag").write_text(good)  # watched: reloaded, then rendered
+    v.wait_for(v.out, "reloaded")
+    v.xdotool("mousemove", "--window", "WID", 80, 60, "key", "Escape")
+    assert v.close() == 0, v.err
+    assert shot.read_bytes() == _render(tmp_path, "ref.png", "room", *SIZE).read_bytes()
+
+
+@pytest.mark.needs_system("xvfb", "xdotool")
+def test_timings_with_spin_print_the_last_full_frame(xdisplay, tmp_path):
+    # every frame after the first two full ones is a preview (--preview-fps far above llvmpipe's)
+    v = View(xdisplay, "room", *SIZE, "--spin", 5, "--exit-after", 8, "--preview-fps", 1e6, "--timings")
+    assert v.close() == 0, v.err
+    stats = next(line for line in v.out if line.startswith("view: "))
+    assert int(stats.split("(")[1].split()[0]) >= 1, stats  # previews were drawn after the full frames
+    head = next(i for i, line in enumerate(v.out) if line.startswith("timings of the last full frame (frame "))
+    table = v.out[head + 1:]
+    assert table[0].split() == ["pass", "ms"] and "bitmask" in {r.split()[0] for r in table[1:]}
+    total = next(r for r in table if r.startswith("total"))
+    passes = [float(r.split()[1]) for r in table[1:table.index(total)]]
+    assert abs(sum(passes) - float(total.split()[1])) < 0.01 and sum(passes) > 0
