@@ -136,12 +136,18 @@ def run(args) -> int:
         from ssao.errors import UserError
 
         raise UserError(f"--splice: no such file: {args.splice}")
-    log = (lambda m: print(m, file=sys.stderr)) if not args.quiet else None
+    log = (lambda m: print(m, file=sys.stderr, flush=True)) if not args.quiet else None
     argv = _argv_after("compare") or names
     command = "ssao compare " + " ".join(shlex.quote(a) for a in argv)
+    renders = len(names) * len(cands) * (args.repeats + (1 if args.warmup else 0))
+    if log:
+        each = (f"{1 + args.repeats} times (a warm-up, then {args.repeats} timed)" if args.warmup
+                else f"{args.repeats} time(s)")
+        log(f"compare: {len(cands)} candidates on {len(names)} view(s) at {settings.width}x{settings.height}, each "
+            f"rendered {each}: {renders} renders, after the truths")
     truths = evaluate.load_truths(names, settings, spp=args.spp, weighting=args.weighting, ref_seed=args.ref_seed,
                                   camera_controls=camera_controls(args), scene_index=args.scene_index, progress=not args.quiet,
-                                  use_cache=args.cache, log=log if multi else None)
+                                  use_cache=args.cache, log=log)
     written = []
 
     def on_scene(res):
@@ -151,9 +157,13 @@ def run(args) -> int:
         if not multi:
             on_scene.single = res
 
-    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r:
+    from ssao.progress import Progress
+
+    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r, \
+            Progress(len(names) * len(cands), "candidates rendered", unit="candidates",
+                     enabled=not args.quiet) as bar:
         summary = evaluate.run(truths, cands, settings, renderer=r, repeats=args.repeats, warmup=args.warmup,
-                               on_scene=on_scene, log=log if multi else None)
+                               on_scene=on_scene, progress=bar)
     summary.command = command
     for peer in peers:
         summary.extra_rows.update(peer)

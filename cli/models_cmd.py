@@ -42,7 +42,7 @@ def run(args) -> int:
         out = Path(args.write_views)
         if out.exists() and not out.is_dir():
             raise UserError(f"--write-views: not a folder: {out}")
-    paths = models.fetch(args.names or None)
+    paths = models.fetch(args.names or None, progress=True)
     if not args.keep_downloads:
         models.remove_downloads()
     for name, path in paths.items():

@@ -64,7 +64,7 @@ def run(args) -> int:
     from ssao.errors import UserError
     from ssao.outputs import depth_display
     from ssao.reference import MAX_SPP, _embree
-    from ssao.refcache import cached_reference
+    from ssao.refcache import cache_path, cached_reference, plan_text
     from ssao.views import open_scene, scene_file
     from ssao.settings import RenderSettings, apply_flat
 
@@ -87,10 +87,14 @@ def run(args) -> int:
     _embree()
     scene, camera, _ = open_scene(args.scene, scene_index=args.scene_index, **camera_controls(args))
     w, h = settings.size
-    res, cached = cached_reference(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal), spp=args.spp,
-                                   weighting=args.weighting, attenuation=settings.ao.attenuation, seed=args.seed,
-                                   progress=not args.quiet, breakdown=args.breakdown, use_cache=args.cache,
-                                   cull_back_faces=args.cull_back_faces)
+    kw = dict(radius=ao_radius(settings.ao, scene.diagonal), spp=args.spp, weighting=args.weighting,
+              attenuation=settings.ao.attenuation, seed=args.seed, breakdown=args.breakdown,
+              cull_back_faces=args.cull_back_faces)
+    if not args.quiet:  # what it will do and about how long, or that the cache has it
+        hit = args.cache and cache_path(scene, camera, w, h, **kw).is_file()
+        print(f"reference {label}: " + plan_text(1, 0 if hit else 1, w, h, spp=args.spp, breakdown=args.breakdown,
+                                                 use_cache=args.cache), file=sys.stderr, flush=True)
+    res, cached = cached_reference(scene, camera, w, h, progress=not args.quiet, use_cache=args.cache, **kw)
 
     def is_float(path):
         return str(path).lower().endswith(".exr")

@@ -81,12 +81,20 @@ def run(args) -> int:
     from .options import _FLAT_FROM_ARGS
     base.update({k: getattr(args, k) for k in _FLAT_FROM_ARGS if getattr(args, k, None) is not None})
     start = {**base, **{p.name: tune.current_value(settings, p.name) for p in space}}
-    log = (lambda m: print(m, file=sys.stderr))
+    from ssao.progress import Progress
+
+    log = (lambda m: print(m, file=sys.stderr, flush=True))
+    if not args.quiet:
+        log(f"tune: {technique}'s {len(space)} parameter(s) on {len(names)} view(s) at {settings.width}x"
+            f"{settings.height}: at most {args.budget} evaluations, each rendering the {len(names)} view(s) (up to "
+            f"{args.budget * len(names)} renders), after the truths")
     truths = evaluate.load_truths(names, settings, spp=args.spp, ref_seed=args.ref_seed,
                                   camera_controls=camera_controls(args), scene_index=args.scene_index, progress=not args.quiet,
                                   use_cache=args.cache, log=None if args.quiet else log)
-    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r:
-        tuner = tune.Tuner(truths, settings, r, log=lambda m: print(m, flush=True))
+    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r, \
+            Progress(args.budget, "evaluations (of the budget; the search may stop sooner)", unit="evaluations",
+                     enabled=not args.quiet) as bar:
+        tuner = tune.Tuner(truths, settings, r, log=bar.write, on_evaluation=lambda: bar.update(1))
         point, best, first, history = tune.search(tuner, start, space, budget=args.budget,
                                                   worst_floor=args.worst_floor)
     argv = sys.argv[1:]

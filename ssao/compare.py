@@ -94,13 +94,13 @@ def render_candidate(r, scene, camera, settings, key: str, label: str, overrides
 def run_compare(scene, camera, settings, *, spp: int = 256, weighting: str = "cosine", ref_seed: int = 0,
                 renderer=None, backend: str = "auto", device=None, glsl_dir=None, progress: bool = False,
                 warmup: bool = True, candidates=CANDIDATES, truth: ReferenceResult | None = None,
-                repeats: int = 1, use_cache: bool = False) -> CompareResult:
+                repeats: int = 1, use_cache: bool = False, on_candidate=None) -> CompareResult:
     """Render each candidate (`candidates`: (key, label, flat overrides) over `settings`,
     CANDIDATES by default) and the ground truth. `scene` and `camera` come from
     `pipeline.scene_camera`. With warmup, each candidate is rendered once before the timed
     render(s) so shader compiles and JIT do not count. A given `truth` is used as is;
     otherwise it is traced (with the occlusion breakdown), through the disk cache
-    (ssao.refcache) when `use_cache`."""
+    (ssao.refcache) when `use_cache`. `on_candidate()` is called after each candidate's renders."""
     from .pipeline import Renderer
 
     rendered = []
@@ -110,6 +110,8 @@ def run_compare(scene, camera, settings, *, spp: int = 256, weighting: str = "co
         for key, label, over in candidates:
             rendered.append(render_candidate(r, scene, camera, settings, key, label, over, warmup=warmup,
                                              repeats=repeats))
+            if on_candidate is not None:
+                on_candidate()
     finally:
         if own:
             r.release()

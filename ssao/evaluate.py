@@ -145,17 +145,23 @@ class SceneTruth:
 def load_truths(names, settings, *, spp: int, weighting: str = "cosine", ref_seed: int = 0, camera_controls=None,
                 progress: bool = False, use_cache: bool = True, log=None, scene_index=None) -> list[SceneTruth]:
     """Open each view (`views.open_scene`; `scene_index` picks a glTF file's scene) and get its
-    truth for `settings` (size, radius)."""
-    from .refcache import cached_reference_for
+    truth for `settings` (size, radius). `log` first gets one line: how many truths the cache
+    has, how many are traced and about how long that takes; `progress` shows a bar with an ETA
+    for each trace."""
+    from .refcache import cached_reference_for, is_cached_for, plan_text
     from .views import open_scene
 
+    opened = [(name, *open_scene(name, scene_index=scene_index, **(camera_controls or {}))[:2]) for name in names]
+    kw = {"spp": spp, "weighting": weighting, "seed": ref_seed, "breakdown": True}
+    todo = [name for name, scene, cam in opened if not (use_cache and is_cached_for(scene, cam, settings, **kw))]
+    if log:
+        log(plan_text(len(opened), len(todo), settings.width, settings.height, spp=spp, breakdown=True,
+                      use_cache=use_cache))
     out = []
-    for name in names:
-        scene, cam, _ = open_scene(name, scene_index=scene_index, **(camera_controls or {}))
-        if log:
-            log(f"{name}: truth {settings.width}x{settings.height}, {spp} spp ...")
-        truth, hit = cached_reference_for(scene, cam, settings, spp=spp, weighting=weighting, seed=ref_seed,
-                                          breakdown=True, progress=progress, use_cache=use_cache)
+    for name, scene, cam in opened:
+        label = f"truth {todo.index(name) + 1}/{len(todo)} {name}" if name in todo else name
+        truth, hit = cached_reference_for(scene, cam, settings, progress=progress, use_cache=use_cache, label=label,
+                                          **kw)
         out.append(SceneTruth(name, scene, cam, truth, hit))
     return out
 
@@ -351,10 +357,11 @@ def splice(markdown_path: str | os.PathLike, text: str, tag: str = "quality-tabl
 
 
 def run(truths: list, candidates: list, settings, *, renderer, repeats: int = 1, warmup: bool = True,
-        on_scene=None, log=None) -> Summary:
+        on_scene=None, log=None, progress=None) -> Summary:
     """Render every candidate on every scene (truths from `load_truths`) and score it. Each
     scene's `compare.CompareResult` goes to `on_scene` (to write its sheet and tables) and is
-    then dropped, so memory does not grow with the number of scenes."""
+    then dropped, so memory does not grow with the number of scenes. `progress`
+    (`ssao.progress.Progress`) advances by one for each candidate rendered on a scene."""
     from .compare import run_compare
 
     per_scene, info = {}, {}
@@ -362,7 +369,8 @@ def run(truths: list, candidates: list, settings, *, renderer, repeats: int = 1,
         if log:
             log(f"{t.name}: rendering {len(candidates)} candidate(s)")
         res = run_compare(t.scene, t.camera, settings, renderer=renderer, candidates=[c.as_tuple() for c in candidates],
-                          truth=t.truth, warmup=warmup, repeats=repeats)
+                          truth=t.truth, warmup=warmup, repeats=repeats,
+                          on_candidate=(lambda: progress.update(1)) if progress is not None else None)
         res.scene_name = t.name
         per_scene[t.name] = {c.key: scene_row(c) for c in res.candidates}
         info[t.name] = {"radius": res.radius, "spp": t.truth.spp, "noise_rms": t.truth.noise_rms,

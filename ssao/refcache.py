@@ -21,6 +21,10 @@ import numpy as np
 from .reference import REFERENCE_VERSION, ReferenceResult, Visibility, reference_ao
 
 _ARRAYS = ("ao", "depth", "stderr", "position", "normal", "occ_offscreen", "occ_hidden")
+RATES = "rates.json"   # the last trace's rays per second, for the next estimate
+# Before any trace on a machine: Embree's rate on the bundled scenes and a real model at 160x120
+# (2 cores, loaded: 0.5-2 M rays/s, nearest-hit tracing for the breakdown the slower), per core.
+TYPICAL_RAYS_PER_S_PER_CORE = 4e5
 
 
 def cache_root() -> Path:
@@ -65,15 +69,83 @@ def _load(path: Path, meta: dict) -> ReferenceResult | None:
     return ReferenceResult(**arrays, **meta, seconds=seconds)
 
 
+def cache_path(scene, camera, width: int, height: int, *, radius: float, spp: int, weighting: str = "cosine",
+               attenuation: float = 1.0, seed: int = 0, breakdown: bool = False,
+               cull_back_faces: bool = False) -> Path:
+    """Where the cache keeps this reference (it may not be there yet)."""
+    key = reference_key(scene, camera, width, height, radius=radius, spp=spp, weighting=weighting,
+                        attenuation=attenuation, seed=seed, breakdown=breakdown, cull_back_faces=cull_back_faces)
+    return cache_root() / f"{key}.npz"
+
+
+def trace_rate(breakdown: bool) -> tuple[float, bool]:
+    """(rays per second, measured here): the last trace's of this kind on this machine, else a
+    typical rate for its cores."""
+    import json
+
+    try:
+        rate = float(json.loads((cache_root() / RATES).read_text())["breakdown" if breakdown else "any_hit"])
+        if rate > 0:
+            return rate, True
+    except (OSError, ValueError, KeyError, TypeError):
+        pass
+    return TYPICAL_RAYS_PER_S_PER_CORE * (os.cpu_count() or 1), False
+
+
+def _record_rate(breakdown: bool, rays: float, seconds: float) -> None:
+    import json
+
+    if seconds <= 0 or rays < 1e5:  # too small to say anything of the rate
+        return
+    path = cache_root() / RATES
+    try:
+        rates = json.loads(path.read_text())
+        rates = rates if isinstance(rates, dict) else {}
+    except (OSError, ValueError):
+        rates = {}
+    rates["breakdown" if breakdown else "any_hit"] = rays / seconds
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text(json.dumps(rates))
+        os.replace(tmp, path)
+    except OSError:
+        pass
+
+
+def plan_text(views: int, to_trace: int, width: int, height: int, *, spp: int, breakdown: bool,
+              use_cache: bool = True) -> str:
+    """The line said before truths are got: how many come from the cache, how many are traced,
+    and about how long that takes."""
+    from .progress import count, duration
+
+    what = f"{views} truth(s)" if views > 1 else "the truth"
+    head = f"{what} at {width}x{height}, {spp} spp"
+    if to_trace == 0:
+        return f"{head}: {'all ' if views > 1 else ''}read from the cache ({cache_root()})"
+    rays = to_trace * width * height * spp
+    rate, measured = trace_rate(breakdown)
+    source = "this machine's last trace" if measured else f"typical for {os.cpu_count() or 1} cores"
+    if not use_cache:
+        got = "--no-cache"
+    elif views > to_trace:
+        got = f"{views - to_trace} read from the cache ({cache_root()})"
+    else:
+        got = "not in the cache yet" if views == 1 else "none in the cache yet"
+    tracing = f"tracing {to_trace}" if views > 1 else "tracing it"
+    return (f"{head}: {got}; {tracing}: up to {count(rays)} rays (a sample's ray for each surface pixel), at most "
+            f"about {duration(rays / rate)} at {count(rate)} rays/s ({source})")
+
+
 def cached_reference(scene, camera, width: int, height: int, *, radius: float, spp: int = 1024,
                      weighting: str = "cosine", attenuation: float = 1.0, seed: int = 0,
                      breakdown: bool = False, progress: bool = False, use_cache: bool = True,
-                     log=None, cull_back_faces: bool = False) -> tuple[ReferenceResult, bool]:
+                     log=None, cull_back_faces: bool = False, label: str | None = None
+                     ) -> tuple[ReferenceResult, bool]:
     """(`reference.reference_ao` result, whether it came from the cache). Computes and stores
     it on a miss. `seconds` is the time the computation took when it was made."""
-    key = reference_key(scene, camera, width, height, radius=radius, spp=spp, weighting=weighting,
-                        attenuation=attenuation, seed=seed, breakdown=breakdown, cull_back_faces=cull_back_faces)
-    path = cache_root() / f"{key}.npz"
+    path = cache_path(scene, camera, width, height, radius=radius, spp=spp, weighting=weighting,
+                      attenuation=attenuation, seed=seed, breakdown=breakdown, cull_back_faces=cull_back_faces)
     meta = {"spp": int(spp), "weighting": weighting, "radius": float(radius), "attenuation": float(attenuation),
             "seed": int(seed)}
     if use_cache and path.is_file():
@@ -82,7 +154,8 @@ def cached_reference(scene, camera, width: int, height: int, *, radius: float, s
             return res, True
     res = reference_ao(scene, camera, width, height, radius=radius, spp=spp, weighting=weighting,
                        attenuation=attenuation, seed=seed, progress=progress, breakdown=breakdown,
-                       cull_back_faces=cull_back_faces)
+                       cull_back_faces=cull_back_faces, label=label)
+    _record_rate(breakdown, float(res.foreground.sum()) * spp, res.seconds)
     if use_cache:
         arrays = {k: getattr(res, k) for k in _ARRAYS if getattr(res, k) is not None}
         arrays["position"] = arrays["position"].astype(np.float32)
@@ -97,11 +170,23 @@ def cached_reference(scene, camera, width: int, height: int, *, radius: float, s
     return res, False
 
 
-def cached_reference_for(scene, camera, settings, **kw) -> tuple[ReferenceResult, bool]:
-    """`cached_reference` with the radius, attenuation, size and back-face culling of a render
-    with `settings`."""
+def _for(scene, settings) -> dict:
+    """The size, radius, attenuation and back-face culling of a render with `settings`."""
     from .constants import ao_radius
 
     w, h = settings.size
-    return cached_reference(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal),
-                            attenuation=settings.ao.attenuation, cull_back_faces=settings.cull_back_faces, **kw)
+    return {"width": w, "height": h, "radius": ao_radius(settings.ao, scene.diagonal),
+            "attenuation": settings.ao.attenuation, "cull_back_faces": settings.cull_back_faces}
+
+
+def cached_reference_for(scene, camera, settings, **kw) -> tuple[ReferenceResult, bool]:
+    """`cached_reference` with the radius, attenuation, size and back-face culling of a render
+    with `settings`."""
+    return cached_reference(scene, camera, **_for(scene, settings), **kw)
+
+
+def is_cached_for(scene, camera, settings, *, spp: int, weighting: str = "cosine", seed: int = 0,
+                  breakdown: bool = False) -> bool:
+    """Whether `cached_reference_for` with these arguments would read the cache."""
+    return cache_path(scene, camera, **_for(scene, settings), spp=spp, weighting=weighting, seed=seed,
+                      breakdown=breakdown).is_file()

@@ -415,42 +415,10 @@ def classify_points(points: np.ndarray, camera: Camera, depth: np.ndarray, radiu
     return out
 
 
-class _Progress:
-    """A one-line text progress bar on stderr, redrawn in place on a terminal; elsewhere
-    (logs, pipes) only the final line is written."""
-
-    def __init__(self, total: int, label: str, enabled: bool, stream=None):
-        self.total, self.label, self.enabled = max(int(total), 1), label, enabled
-        self.stream = stream or sys.stderr
-        self.live = enabled and bool(getattr(self.stream, "isatty", lambda: False)())
-        self.done = 0
-        self.t0 = time.perf_counter()
-        self._last = -1.0
-
-    def _line(self) -> str:
-        frac = min(self.done / self.total, 1.0)
-        return (f"{self.label} [{'#' * int(frac * 30):<30}] {frac * 100:5.1f}%  "
-                f"{time.perf_counter() - self.t0:6.1f} s")
-
-    def update(self, n: int) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if not self.live or (now - self._last < 0.1 and self.done < self.total):
-            return
-        self._last = now
-        self.stream.write("\r" + self._line())
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write(("\r" if self.live else "") + self._line() + "\n")
-            self.stream.flush()
-
-
 def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radius: float, spp: int = 64,
                  weighting: str = "cosine", attenuation: float = 1.0, seed: int = 0,
                  progress: bool = False, breakdown: bool = False,
-                 cull_back_faces: bool = False) -> ReferenceResult:
+                 cull_back_faces: bool = False, label: str | None = None) -> ReferenceResult:
     """Ray-traced AO of `scene` seen by `camera` (with clip planes, as from
     `pipeline.scene_camera`) at width x height pixels. See the module docstring.
     `breakdown` also splits the occlusion by where the occluder lies (`classify_points`);
@@ -458,7 +426,8 @@ def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radiu
 
     Every ray, primary and hemisphere, sees what Scene3D draws (Visibility): it passes
     through alpha cut-out texels, and with `cull_back_faces` (the render setting) through
-    single-sided faces seen from behind, as if they were not there."""
+    single-sided faces seen from behind, as if they were not there. `progress` shows a bar
+    with an ETA on stderr (`ssao.progress`), named `label`."""
     if weighting not in WEIGHTINGS:
         raise UserError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
     if isinstance(spp, bool) or int(spp) != spp or not (1 <= spp <= MAX_SPP):
@@ -490,7 +459,9 @@ def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radiu
     sum_hid = np.zeros(fg.size) if breakdown else None
     depth_img = depth.reshape(height, width)
     per_chunk = max(1, RAYS_PER_CALL // spp)
-    bar = _Progress(fg.size * spp, f"reference {weighting} {spp} spp", progress)
+    from .progress import Progress
+
+    bar = Progress(fg.size * spp, label or f"reference {weighting} {spp} spp", unit="rays", enabled=progress)
     inv_r2 = 1.0 / (radius * radius)
     try:
         for s in range(0, fg.size, per_chunk):

@@ -123,9 +123,10 @@ class Score:
 class Tuner:
     """Scores flat-setting points on fixed scenes and truths; remembers every point scored."""
 
-    def __init__(self, truths, settings, renderer, log=None):
+    def __init__(self, truths, settings, renderer, log=None, on_evaluation=None):
         self.truths, self.settings, self.renderer = truths, settings, renderer
         self.log = log or (lambda m: print(m, file=sys.stderr))
+        self.on_evaluation = on_evaluation   # called after each new point is scored (progress)
         self.memo: dict = {}
         self.evaluations = 0
 
@@ -143,6 +144,8 @@ class Tuner:
         res = Score(sum(rs.values()) / len(rs), rs[worst_scene], worst_scene, rs, ms)
         self.memo[key] = res
         self.evaluations += 1
+        if self.on_evaluation is not None:
+            self.on_evaluation()
         return res
 
 
