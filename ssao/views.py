@@ -78,7 +78,7 @@ def model_file(view: View, fetch: bool = True) -> Path:
         if not fetch:
             raise UserError(f"model {view.model!r} of view {view.name!r} is not fetched: run `ssao models fetch`")
         print(f"view {view.name}: fetching model {view.model!r} (once, into {models.cache_dir()})", file=sys.stderr)
-        models.fetch([view.model])
+        models.fetch([view.model], progress=True)
     return models.model_path(view.model)
 
 
