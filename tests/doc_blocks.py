@@ -238,3 +238,49 @@ def check_ssao_args(argv: list[str], build_parser) -> str | None:
             if exc.code not in (0, None):
                 return err.getvalue().strip() or f"exit {exc.code}"
     return None
+
+
+def import_errors(source: str) -> list[str]:
+    """The `import ssao...` / `from ssao... import NAME` lines of a python text that no longer
+    resolve (a cheap check of a block too long to run: renamed modules and functions fail)."""
+    import ast
+    import importlib
+
+    errors = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0 and \
+                node.module.split(".")[0] == "ssao":
+            try:
+                mod = importlib.import_module(node.module)
+            except ImportError as exc:
+                errors.append(f"line {node.lineno}: {exc}")
+                continue
+            for alias in node.names:
+                if alias.name != "*" and not hasattr(mod, alias.name):
+                    try:
+                        importlib.import_module(f"{node.module}.{alias.name}")
+                    except ImportError:
+                        errors.append(f"line {node.lineno}: {node.module} has no {alias.name}")
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] == "ssao":
+                    try:
+                        importlib.import_module(alias.name)
+                    except ImportError as exc:
+                        errors.append(f"line {node.lineno}: {exc}")
+    return errors
+
+
+def makefile_ssao_commands(text: str) -> list[list[str]]:
+    """The ssao invocations of a Makefile's recipes and variables (`$(BIN)/ssao ...`)."""
+    joined = re.sub(r"\\\n", " ", text)
+    out = []
+    for line in joined.splitlines():
+        if "/ssao " not in line:
+            continue
+        line = re.sub(r"\$\(\w+\)/ssao ", "ssao ", line.strip().lstrip("@"))
+        head = line.split("ssao ", 1)[0]
+        if "=" in head:  # VAR = ssao ...
+            line = line[line.index("ssao "):]
+        out += [cmd for cmd in shell_commands(line) if ssao_argv(cmd) is not None]
+    return out

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 
-from doc_blocks import all_parsers, check_ssao_args, collect, shell_commands, ssao_argv
+from doc_blocks import (all_parsers, check_ssao_args, collect, import_errors, makefile_ssao_commands,
+                        shell_commands, ssao_argv)
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -120,6 +121,8 @@ def test_doc_block(block, scratch, tmp_path):
     if block.skip:
         if block.kind == "python":
             compile(block.text, block.id, "exec")
+            errors = import_errors(block.text)
+            assert not errors, f"{block.id}: " + "\n".join(errors)
         pytest.skip(f"{block.id}: {block.skip}")
     proc = run_block(block, scratch(block.doc), tmp_path)
     assert proc.returncode == 0, f"{block.id} exited {proc.returncode}:\n{block.runnable_text()}\n--- output:\n" \
@@ -177,6 +180,34 @@ def test_doc_ssao_lines_in_unrun_blocks_parse():
     assert not errors, "\n".join(errors)
 
 
+# Docs that record measurements (their blocks take minutes to hours) and the Makefile: not
+# run, but their ssao commands must parse and their scripts' ssao imports resolve.
+RECORDS = [ROOT / "QUALITY.md", ROOT / "BENCHMARKS.md", ROOT / "reference_images" / "README.md",
+           ROOT / "scenes" / "README.md"]
+
+
+@pytest.mark.parametrize("doc", [p for p in RECORDS if p.exists()], ids=lambda p: p.name if p.parent == ROOT
+                         else f"{p.parent.name}/{p.name}")
+def test_recorded_commands_parse_and_scripts_import(doc):
+    blocks, errors = collect(doc)
+    for b in blocks:
+        if b.kind == "sh" or (b.kind is None and "$ ssao " in b.text):
+            text = "\n".join(line[2:] if line.startswith("$ ") else line for line in b.text.splitlines())
+            errors += [f"{b.id}: {e}" for e in _parse_errors(text)]
+        elif b.kind == "python":
+            compile(b.text, b.id, "exec")
+            errors += [f"{b.id}: {e}" for e in import_errors(b.text)]
+    assert not errors, "\n".join(errors)
+
+
+def test_makefile_ssao_commands_parse():
+    """`make render`, `make quality` (an hour of tracing), `make bench`: their flags exist."""
+    cmds = makefile_ssao_commands((ROOT / "Makefile").read_text())
+    assert any(c[1] == "compare" for c in cmds), cmds
+    errors = [f"`{' '.join(c)}`: {why}" for c in cmds if (why := check_ssao_args(ssao_argv(c), _build_parser))]
+    assert not errors, "\n".join(errors)
+
+
 # --- the machinery itself -------------------------------------------------------------------------
 def test_parse_check_catches_a_removed_or_abbreviated_flag():
     assert check_ssao_args(["render", "nave", "--size", "160x120", "-o", "out/x.png"], _build_parser) is None
@@ -218,3 +249,10 @@ def test_a_failing_block_fails(tmp_path):
     (tmp_path / "out").mkdir()
     proc = run_block(bad, tmp_path, tmp_path)
     assert proc.returncode == 2 and "--no-such-flag" in proc.stdout
+
+
+def test_import_check_catches_a_renamed_function():
+    assert import_errors("from ssao.pipeline import Renderer, scene_camera\nimport ssao.metrics\n") == []
+    assert import_errors("from ssao.pipeline import Renderer, no_such_thing\n") == \
+        ["line 1: ssao.pipeline has no no_such_thing"]
+    assert "No module named" in import_errors("import ssao.no_such_module\n")[0]
