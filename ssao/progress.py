@@ -57,16 +57,16 @@ class Progress:
         elapsed = time.perf_counter() - self.t0
         if tenth > self.tenth and tenth < 10 and elapsed >= QUIET_FOR_S:
             eta = elapsed * (self.total - self.done) / max(self.done, 1e-9)
-            self.stream.write(f"{self.label}: {self._amount(tenth * 10)}, {duration(elapsed)}, about "
+            self.stream.write(f"{self.label}: {self._amount(str(tenth * 10))}, {duration(elapsed)}, about "
                               f"{duration(eta)} to go\n")
             self.stream.flush()
         self.tenth = max(self.tenth, tenth)
 
-    def _amount(self, percent: float) -> str:
+    def _amount(self, percent: str) -> str:
         """'2 of 3 models' for a few whole things, else '40% of 1.97 G rays'."""
         if self.total <= 100 and float(self.done).is_integer():
             return f"{int(self.done)} of {int(self.total)} {self.unit}"
-        return f"{percent:.0f}% of {count(self.total)} {self.unit}"
+        return f"{percent}% of {count(self.total)} {self.unit}"
 
     def write(self, text: str, file=None) -> None:
         """A line that leaves the bar intact."""
@@ -81,11 +81,8 @@ class Progress:
             self.bar.close()
             self.bar = None
         elif self.enabled:
-            frac = min(self.done / self.total, 1.0)
-            amount = (f"{int(self.done)} of {int(self.total)} {self.unit}"
-                      if self.total <= 100 and float(self.done).is_integer()
-                      else f"{frac * 100:.1f}% of {count(self.total)} {self.unit}")
-            self.stream.write(f"{self.label}: {amount} in {time.perf_counter() - self.t0:.1f} s\n")
+            percent = f"{min(self.done / self.total, 1.0) * 100:.1f}"
+            self.stream.write(f"{self.label}: {self._amount(percent)} in {time.perf_counter() - self.t0:.1f} s\n")
             self.stream.flush()
         self.enabled = False
 
