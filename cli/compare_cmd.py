@@ -140,6 +140,8 @@ def run(args) -> int:
     argv = _argv_after("compare") or names
     command = "ssao compare " + " ".join(shlex.quote(a) for a in argv)
     renders = len(names) * len(cands) * (args.repeats + (1 if args.warmup else 0))
+    for n in names:  # a missing scene is bad input before anything is said or traced
+        views.scene_file(n)
     if log:
         each = (f"{1 + args.repeats} times (a warm-up, then {args.repeats} timed)" if args.warmup
                 else f"{args.repeats} time(s)")

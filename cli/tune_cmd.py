@@ -84,6 +84,10 @@ def run(args) -> int:
     from ssao.progress import Progress
 
     log = (lambda m: print(m, file=sys.stderr, flush=True))
+    from ssao.views import scene_file
+
+    for n in names:  # a missing scene is bad input before anything is said or traced
+        scene_file(n)
     if not args.quiet:
         log(f"tune: {technique}'s {len(space)} parameter(s) on {len(names)} view(s) at {settings.width}x"
             f"{settings.height}: at most {args.budget} evaluations, each rendering the {len(names)} view(s) (up to "
