@@ -167,3 +167,16 @@ zpty -d z
                        env={**os.environ, "HOME": str(tmp_path)})
     assert r.stdout.split("\n")[:4] == ["completed render", "completed --size", "completed bitmask", "completed zsh"], \
         (r.stdout[-2000:], r.stderr[-2000:])
+
+
+def test_version_without_a_gl_driver_still_answers(cli, monkeypatch):
+    from ssao import context
+    from ssao.errors import UserError
+
+    def no_gl(*a, **k):
+        raise UserError("no GL driver: install libegl1")
+
+    monkeypatch.setattr(context, "create_context", no_gl)
+    rc, out, err = cli("version")
+    assert rc == 0 and err == "" and out.startswith("ssao ")
+    assert "gl            unavailable: no GL driver: install libegl1" in out
