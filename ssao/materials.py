@@ -1,13 +1,14 @@
 """Surface appearance for Scene3D, whatever the file format: materials (base colour, an
-optional base colour texture with its sampler, alpha mode, double-sidedness) and the per-mesh
-vertex data they need (`Look`). glTF (ssao.gltf.materials) and OBJ/MTL (ssao.scene) fill them.
+optional base colour texture with its sampler, a tangent-space normal map and an occlusion
+texture with theirs, alpha mode, double-sidedness, unlit) and the per-mesh vertex data they
+need (`Look`). glTF (ssao.gltf.materials) and OBJ/MTL (ssao.scene) fill them.
 
 A scene without any material data (Scene.looks None) is drawn exactly as the whitepaper's
 sample draws it: flat shaded green. Inside a scene that has materials, a primitive without
 one gets DEFAULT_MATERIAL, the same green, so it looks as it always did."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -56,6 +57,20 @@ class Texture:
 
 
 @dataclass(frozen=True)
+class TextureSlot:
+    """A texture a material reads besides its base colour (glTF normalTexture, occlusionTexture):
+    the decoded image (linear data, not colour), its sampler, and its factor (the normal map's
+    `scale`, the occlusion's `strength`)."""
+
+    texture: Texture
+    sampler: Sampler = Sampler()
+    factor: float = 1.0
+
+    def key(self) -> tuple:
+        return (id(self.texture), self.sampler)
+
+
+@dataclass(frozen=True)
 class Material:
     """What Scene3D draws of a surface. The base colour factor and vertex colours are folded
     into the Look's per-vertex colours; this keeps what needs GL state or a shader variant."""
@@ -67,6 +82,9 @@ class Material:
     alpha_mode: str = "OPAQUE"
     alpha_cutoff: float = 0.5
     double_sided: bool = False
+    normal_map: TextureSlot | None = None  # tangent space, factor = scale (x and y of the texel)
+    occlusion: TextureSlot | None = None   # R channel, factor = strength
+    unlit: bool = False                  # KHR_materials_unlit: the base colour, unshaded
 
     @property
     def cutoff(self) -> float | None:
@@ -84,7 +102,10 @@ class Material:
         """Materials with the same key draw in one batch (same texture, sampler, cut-out and
         culling)."""
         return (id(self.texture) if self.texture is not None else None,
-                self.sampler if self.texture is not None else None, self.cutoff, self.double_sided)
+                self.sampler if self.texture is not None else None, self.cutoff, self.double_sided,
+                self.normal_map.key() + (self.normal_map.factor,) if self.normal_map is not None else None,
+                self.occlusion.key() + (self.occlusion.factor,) if self.occlusion is not None else None,
+                self.unlit)
 
 
 DEFAULT_MATERIAL = Material(name="(default)")
@@ -96,16 +117,26 @@ class Look:
     linear RGBA colours (base colour factor x COLOR_0), texture coordinates (already through
     KHR_texture_transform; None when no material of the mesh has a texture), the material of
     each triangle (indices into Scene.materials), and whether the mesh's transform mirrors it
-    (its triangles then wind clockwise seen from the front)."""
+    (its triangles then wind clockwise seen from the front). The normal map and the occlusion
+    texture have their own coordinates (each its texCoord set and transform), and the normal
+    map its world-space tangents (xyz, w the bitangent's sign: B = w cross(N, T); zero where
+    the primitive has flat normals: Scene3D then takes the frame from derivatives)."""
 
     colors: np.ndarray                    # (N, 4) float32
     uv: np.ndarray | None                 # (N, 2) float32
     material: np.ndarray                  # (M,) int32
     mirrored: bool = False
+    normal_uv: np.ndarray | None = None   # (N, 2) float32
+    tangents: np.ndarray | None = None    # (N, 4) float32
+    occlusion_uv: np.ndarray | None = None  # (N, 2) float32
 
     def subset(self, keep: np.ndarray) -> "Look":
         """The look with only the triangles where `keep` is True."""
-        return Look(self.colors, self.uv, np.ascontiguousarray(self.material[keep]), self.mirrored)
+        return replace(self, material=np.ascontiguousarray(self.material[keep]))
+
+    def with_material(self, material: np.ndarray) -> "Look":
+        """The same vertex data with other per-triangle material keys."""
+        return replace(self, material=material)
 
 
 def _texel_index(i: np.ndarray, n: int, wrap: int) -> np.ndarray:

@@ -51,7 +51,9 @@ def resolve_scene_path(name_or_path: str) -> Path:
 class Scene:
     """World-space triangle meshes plus an optional camera from the file, and the meshes'
     materials: `looks` (one per mesh, None for a scene without materials, which Scene3D
-    draws as the whitepaper's sample does) index `materials`."""
+    draws as the whitepaper's sample does) index `materials`. `normals` (one per mesh: (N, 3)
+    float32 world-space unit vertex normals, zero rows or None where flat; None for a scene
+    without any) shade the colour; the AO's normal buffer is the triangles' own."""
 
     meshes: list[tuple[str, np.ndarray, np.ndarray]]  # (name, positions (N,3) f4, indices (M,3) u4)
     camera: Camera | None = None
@@ -60,6 +62,7 @@ class Scene:
     _bounds: np.ndarray | None = field(default=None, repr=False)
     looks: list[Look] | None = None
     materials: list[Material] = field(default_factory=list)
+    normals: list[np.ndarray | None] | None = None
 
     @property
     def bounds(self) -> np.ndarray:
@@ -95,7 +98,8 @@ class Scene:
         if not all(np.all(np.isfinite(p)) and float(np.abs(p).max()) <= MAX_COORDINATE for _, p, _ in moved):
             raise UserError(f"translate {tuple(float(x) for x in off)} moves the scene beyond "
                             f"+-{MAX_COORDINATE:g}, out of the renderer's float32 range")
-        return Scene(moved, self.camera, self.name, self.source, looks=self.looks, materials=self.materials)
+        return Scene(moved, self.camera, self.name, self.source, looks=self.looks, materials=self.materials,
+                     normals=self.normals)
 
 
 def from_arrays(positions, indices, name: str = "mesh", camera: Camera | None = None) -> Scene:
@@ -147,25 +151,28 @@ def load_scene(name_or_path: str | Path, scene_index: int | None = None) -> Scen
     resolver = _FolderResolver(path)
     with _quiet():
         loaded = _trimesh_load(io.BytesIO(_read_limited(path)), ext[1:], path, resolver)
-        meshes, looks, dropped, materials = _flatten(loaded, path.name)
+        meshes, looks, dropped, materials, normals = _flatten(loaded, path.name)
     resolver.report()
-    return _scene(path, meshes, looks, dropped, None, materials)
+    return _scene(path, meshes, looks, dropped, None, materials, normals)
 
 
 def scene_from_gltf(g, path: Path) -> Scene:
     """The Scene of a read glTF file (an ssao.gltf.GltfScene)."""
     with _quiet():
-        meshes, looks, dropped = _finish([(m.name, m.positions, m.triangles, m.mesh_name, m.look) for m in g.meshes])
-    return _scene(path, meshes, looks, dropped, g.camera, g.materials)
+        meshes, looks, dropped, normals = _finish([(m.name, m.positions, m.triangles, m.mesh_name, m.look, m.normals)
+                                                   for m in g.meshes])
+    return _scene(path, meshes, looks, dropped, g.camera, g.materials, normals)
 
 
-def _scene(path: Path, meshes, looks, dropped: int, camera, materials) -> Scene:
+def _scene(path: Path, meshes, looks, dropped: int, camera, materials, normals) -> Scene:
     if not meshes:
         why = f" (all {dropped} triangles are degenerate)" if dropped else ""
         raise UserError(f"scene {path.name} has no triangles to render{why}")
     if all(lk is None for lk in looks):
         looks = None
-    return Scene(meshes, camera, path.stem, path, looks=looks, materials=materials)
+    if all(n is None for n in normals):
+        normals = None
+    return Scene(meshes, camera, path.stem, path, looks=looks, materials=materials, normals=normals)
 
 
 MAX_SCENE_FILE_BYTES = 1 << 30
@@ -293,10 +300,12 @@ def _trimesh_load(source, file_type: str, path: Path, resolver=None):
         raise UserError(f"cannot read scene {path.name}: {msg}") from None
 
 
-def _flatten(loaded, file_name: str = "") -> tuple[list, list, int, list]:
+def _flatten(loaded, file_name: str = "") -> tuple[list, list, int, list, list]:
     """World-space (name, positions, triangles) per mesh node of a trimesh scene, their
     looks (from OBJ/MTL materials: Kd and map_Kd; vertex colours), how many degenerate
-    triangles were dropped, and the materials the looks index."""
+    triangles were dropped, the materials the looks index, and the meshes' world-space vertex
+    normals where the file has them (an OBJ's vn, a PLY's nx ny nz; None where trimesh would
+    have to compute them: flat, as glTF's rule for a primitive without NORMAL)."""
     nodes, table = [], _TrimeshMaterials(file_name)
     for node_name in loaded.graph.nodes_geometry:
         transform, geom_name = loaded.graph[node_name]
@@ -310,11 +319,28 @@ def _flatten(loaded, file_name: str = "") -> tuple[list, list, int, list]:
         if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and int(faces.min()) < 0):
             raise UserError(f"mesh {str(geom_name)[:60]!r} has malformed faces")
         look = table.look(geom, len(pos), len(faces), np.linalg.det(np.asarray(transform)[:3, :3]) < 0)
-        nodes.append((str(node_name), pos, np.ascontiguousarray(faces, dtype=np.uint32), str(geom_name), look))
-    meshes, looks, dropped = _finish(nodes)
+        nodes.append((str(node_name), pos, np.ascontiguousarray(faces, dtype=np.uint32), str(geom_name), look,
+                      _file_normals(geom, np.asarray(transform, dtype=np.float64))))
+    meshes, looks, dropped, normals = _finish(nodes)
     if any(lk is not None for lk in looks):  # in a scene with materials, every mesh has a look
         looks = [lk if lk is not None else table.default_look(len(p), len(i)) for (_, p, i), lk in zip(meshes, looks)]
-    return meshes, looks, dropped, table.materials
+    return meshes, looks, dropped, table.materials, normals
+
+
+def _file_normals(geom, transform: np.ndarray) -> np.ndarray | None:
+    """The vertex normals trimesh read from the file (in its cache; asking for
+    geom.vertex_normals would compute smooth ones), in world space; None if it read none."""
+    from .gltf.reader import world_normals
+
+    cache = getattr(geom, "_cache", None)
+    try:
+        have = cache is not None and "vertex_normals" in cache
+        normals = np.asarray(geom.vertex_normals, dtype=np.float64) if have else None
+    except Exception:  # a malformed normal list: flat, as if there were none
+        return None
+    if normals is None or normals.shape != (len(geom.vertices), 3) or not np.all(np.isfinite(normals)):
+        return None
+    return world_normals(normals.astype(np.float32), transform)
 
 
 class _TrimeshMaterials:
@@ -375,13 +401,13 @@ class _TrimeshMaterials:
         return Look(colors, uv, np.full(m, k, np.int32), mirrored)
 
 
-def _finish(nodes) -> tuple[list, list, int]:
+def _finish(nodes) -> tuple[list, list, int, list]:
     """(name, positions, triangles) per mesh node, checked (coordinate range; errors name the
     mesh, the fourth item of each entry) and without degenerate triangles, the looks that go
-    with them (the fifth item, or None), and how many triangles were dropped; meshes left
-    with none are dropped too."""
-    meshes, looks, dropped = [], [], 0
-    for name, pos, idx, mesh_name, look in nodes:
+    with them (the fifth item, or None), how many triangles were dropped, and the normals
+    (the sixth item, or None); meshes left with none are dropped too."""
+    meshes, looks, dropped, normals = [], [], 0, []
+    for name, pos, idx, mesh_name, look, nrm in nodes:
         _check_mesh(mesh_name, pos, idx)
         keep = nondegenerate(pos, idx) if len(idx) else np.zeros(0, dtype=bool)
         if not keep.all():
@@ -391,4 +417,5 @@ def _finish(nodes) -> tuple[list, list, int]:
         if len(idx):
             meshes.append((name, pos, idx))
             looks.append(look)
-    return meshes, looks, dropped
+            normals.append(nrm)
+    return meshes, looks, dropped, normals

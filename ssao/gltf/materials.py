@@ -1,5 +1,7 @@
 """glTF materials and textures: base colour factor and texture (with its sampler, texCoord set
-and KHR_texture_transform), alpha mode and cutoff, doubleSided. Images are PNG or JPEG (or
+and KHR_texture_transform), the normal texture (with its scale) and the occlusion texture (with
+its strength), each with its own sampler, texCoord set and transform, alpha mode and cutoff,
+doubleSided, KHR_materials_unlit. Images are PNG or JPEG (or
 WebP through EXT_texture_webp), read from a bufferView, a data URI or a file beside the scene
 (the buffer rules), and decoded by Pillow only after their header's size passed the limits.
 Only the materials and images the shown scene uses are read."""
@@ -18,14 +20,22 @@ from .validation import Checker, data_uri, nbytes, read_beside, show
 IMAGE_FORMATS = {"PNG": "image/png", "JPEG": "image/jpeg", "WEBP": "image/webp"}
 
 
+UNLIT = "KHR_materials_unlit"
+
+
 @dataclass
 class GltfMaterial:
     """A Material and what its vertices need: the texCoord set of its base colour texture and
-    the texture transform (3x3, None for identity)."""
+    the texture transform (3x3, None for identity); the same for its normal and occlusion
+    textures."""
 
     material: mt.Material
     tex_coord: int | None = None
     uv_matrix: np.ndarray | None = None
+    normal_tex_coord: int | None = None
+    normal_uv_matrix: np.ndarray | None = None
+    occlusion_tex_coord: int | None = None
+    occlusion_uv_matrix: np.ndarray | None = None
 
 
 class MaterialReader:
@@ -71,8 +81,33 @@ class MaterialReader:
             texture, sampler = self._texture(t)
             if texture is None:
                 tex_coord, matrix = None, None
+        normal, n_coord, n_matrix = self._slot(mat, "normalTexture", "scale", what, lo=None)
+        occlusion, o_coord, o_matrix = self._slot(mat, "occlusionTexture", "strength", what, lo=0.0, hi=1.0)
+        ext = mat.get("extensions")
+        unlit = isinstance(ext, dict) and UNLIT in ext
         name = mat["name"] if isinstance(mat.get("name"), str) else f"material_{i}"
-        return GltfMaterial(mt.Material(name, factor, texture, sampler, mode, cutoff, double), tex_coord, matrix)
+        return GltfMaterial(mt.Material(name, factor, texture, sampler, mode, cutoff, double, normal, occlusion, unlit),
+                            tex_coord, matrix, n_coord, n_matrix, o_coord, o_matrix)
+
+    def _slot(self, mat: dict, key: str, factor_key: str, what: str, lo, hi=None):
+        """(TextureSlot, texCoord set, uv matrix) of the material's `key` textureInfo (its
+        factor `factor_key`, default 1), or Nones where it has none (or only an image ssao
+        does not decode)."""
+        ck = self.ck
+        if key not in mat:
+            return None, None, None
+        info = ck.obj(mat[key], f"{what} {key}")
+        t = ck.index(info, "index", f"{what} {key} index", len(self.textures), "textures", required=True)
+        tex_coord = ck.integer(info, "texCoord", f"{what} {key} texCoord", hi=31, default=0)
+        factor = ck.number(info, factor_key, f"{what} {key} {factor_key}", default=1.0)
+        if lo is not None:  # clamped into the schema's range, as the base colour factor is
+            factor = min(max(factor, lo), hi)
+        matrix, override = texture_transform.parse(ck, info, f"{what} {key}")
+        tex_coord = override if override is not None else tex_coord
+        texture, sampler = self._texture(t)
+        if texture is None:
+            return None, None, None
+        return mt.TextureSlot(texture, sampler, float(factor)), tex_coord, matrix
 
     def _texture(self, t: int) -> tuple[mt.Texture | None, mt.Sampler]:
         ck, tex = self.ck, self.textures[t]

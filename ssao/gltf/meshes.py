@@ -1,7 +1,9 @@
 """Mesh primitives: their checks (attribute formats and counts, index types, modes) and their
 decoding to one triangle list per mesh (strips and fans converted, non-indexed primitives
-indexed, primitives merged, Draco decoded), with the per-vertex colours and texture
-coordinates and per-triangle materials that Scene3D's materials need."""
+indexed, primitives merged, Draco decoded), with the per-vertex normals (NORMAL; glTF's flat
+normals, drawn from derivatives, where a primitive has none), colours, texture coordinates and
+normal-map tangents (TANGENT, else MikkTSpace's: ssao.tangents) and per-triangle materials that
+Scene3D's materials need."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -59,6 +61,10 @@ class MeshData:
     colors: np.ndarray | None     # (N, 4) float32, when the scene has materials
     uv: np.ndarray | None         # (N, 2) float32, when a material of the mesh has a texture
     material: np.ndarray | None   # (M,) int32: keys of the reader's material table
+    normals: np.ndarray | None = None       # (N, 3) float32 unit, 0 where flat; None: all flat
+    tangents: np.ndarray | None = None      # (N, 4) float32, 0 where none; with a normal map
+    normal_uv: np.ndarray | None = None     # (N, 2) float32, the normal map's coordinates
+    occlusion_uv: np.ndarray | None = None  # (N, 2) float32, the occlusion texture's
 
 
 def mesh_label(mesh: dict, m: int) -> str:
@@ -92,7 +98,7 @@ def check_primitives(r, m: int) -> list[Primitive]:
         n = fmt.count
         read = {"POSITION": pa}
         for sem in attrs:
-            if sem == "COLOR_0" or sem.startswith("TEXCOORD_"):
+            if sem in ("COLOR_0", "NORMAL", "TANGENT") or sem.startswith("TEXCOORD_"):
                 a = ck.index(attrs, sem, f"{what} {sem}", len(acc.items), "accessors", required=True)
                 if dr is not None and sem not in dr["attributes"] and "bufferView" not in acc.items[a]:
                     continue
@@ -110,14 +116,29 @@ def check_primitives(r, m: int) -> list[Primitive]:
     return out
 
 
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 0).astype(np.float32)
+
+
+def _stack(parts: list, n_of: list, comps: int) -> np.ndarray | None:
+    """The primitives' arrays concatenated, zeros for those without one; None if none has one."""
+    if all(a is None for a in parts):
+        return None
+    return np.concatenate([a if a is not None else np.zeros((k, comps), np.float32) for a, k in zip(parts, n_of)])
+
+
 def read_mesh(r, m: int, prims: list[Primitive], looks: bool) -> MeshData | None:
-    """Mesh m's primitives merged; with `looks`, also its colours, uvs and materials (keys
-    of r.material_table: a material index, or -1 for none). None if no triangle is left."""
+    """Mesh m's primitives merged, with their normals; with `looks`, also its colours, uvs,
+    normal-map tangents and materials (keys of r.material_table: a material index, or -1 for
+    none). None if no triangle is left."""
+    from ..tangents import mikktspace
+
     ck, acc = r, r.accessors
     mesh = r.meshes[m]
     label = show(mesh["name"], 40) if isinstance(mesh.get("name"), str) else str(m)
-    positions, triangles, colors, uvs, mats, base = [], [], [], [], [], 0
-    any_uv = False
+    cols = {k: [] for k in ("pos", "tri", "col", "uv", "nrm", "tan", "nuv", "ouv", "mat")}
+    base = 0
     for p in prims:
         where = f"mesh {label} primitive {p.j}"
         decoded = None
@@ -140,15 +161,28 @@ def read_mesh(r, m: int, prims: list[Primitive], looks: bool) -> MeshData | None
         tri = to_triangles(p.mode, idx)
         if len(tri) == 0:
             continue
-        positions.append(pos)
-        triangles.append(tri.astype(np.uint32) + np.uint32(base))
-        base += len(pos)
-        if looks:
-            def attr(sem):
-                if decoded is not None and sem in decoded:
-                    return decoded[sem]
-                return acc.read_float(p.attributes[sem]) if sem in p.attributes else None
 
+        def attr(sem):
+            if decoded is not None and sem in decoded:
+                return decoded[sem]
+            return acc.read_float(p.attributes[sem]) if sem in p.attributes else None
+
+        def coords(tex_coord, matrix, what):
+            uv = attr(f"TEXCOORD_{tex_coord}")
+            if uv is None:
+                ck.fail(f"{where}: its material's {what} reads TEXCOORD_{tex_coord}, which the "
+                        "primitive does not have")
+            if not np.all(np.isfinite(uv)):
+                ck.fail(f"{where}: TEXCOORD_{tex_coord} has NaN or infinite values")
+            return texture_transform.apply(matrix, uv)
+
+        nrm = attr("NORMAL")
+        if nrm is not None:
+            if not np.all(np.isfinite(nrm)):
+                ck.fail(f"{where}: NORMAL has NaN or infinite values")
+            nrm = _unit(nrm)
+        col = uv = tan = nuv = ouv = None
+        if looks:
             gm = r.material(p.material)
             col = np.empty((len(pos), 4), dtype=np.float32)
             col[:] = np.asarray(gm.material.base_color, dtype=np.float32)
@@ -157,28 +191,47 @@ def read_mesh(r, m: int, prims: list[Primitive], looks: bool) -> MeshData | None
                 if p.material is None:
                     col[:] = 1.0  # glTF's default material is white: the vertex colours as they are
                 col[:, :vc.shape[1]] *= np.clip(vc, 0.0, 1.0)
-            colors.append(col)
-            uv = None
             if gm.tex_coord is not None:
-                uv = attr(f"TEXCOORD_{gm.tex_coord}")
-                if uv is None:
-                    ck.fail(f"{where}: its material's texture reads TEXCOORD_{gm.tex_coord}, which the "
-                            "primitive does not have")
-                if not np.all(np.isfinite(uv)):
-                    ck.fail(f"{where}: TEXCOORD_{gm.tex_coord} has NaN or infinite values")
-                uv = texture_transform.apply(gm.uv_matrix, uv)
-                any_uv = True
-            uvs.append(uv)
-            mats.append(np.full(len(tri), -1 if p.material is None else p.material, dtype=np.int32))
-    if not triangles:
+                uv = coords(gm.tex_coord, gm.uv_matrix, "texture")
+            if gm.occlusion_tex_coord is not None:
+                ouv = coords(gm.occlusion_tex_coord, gm.occlusion_uv_matrix, "occlusion texture")
+            if gm.normal_tex_coord is not None:
+                nuv = coords(gm.normal_tex_coord, gm.normal_uv_matrix, "normal texture")
+                # glTF: without NORMAL the normals are flat and TANGENT is ignored (Scene3D
+                # takes both from derivatives then).
+                tan = attr("TANGENT") if nrm is not None else None
+                if tan is not None:
+                    if not np.all(np.isfinite(tan)):
+                        ck.fail(f"{where}: TANGENT has NaN or infinite values")
+                    tan = np.concatenate([_unit(tan[:, :3]), np.where(tan[:, 3:4] < 0, -1.0, 1.0)],
+                                         axis=1).astype(np.float32)
+                elif nrm is not None:
+                    tan, tri, src = mikktspace(pos, nrm, nuv, tri)
+                    if len(src) != len(pos):  # vertices on mirrored UV seams were split
+                        pos, nrm, col, nuv = pos[src], nrm[src], col[src], nuv[src]
+                        uv = uv[src] if uv is not None else None
+                        ouv = ouv[src] if ouv is not None else None
+        n_vert = len(pos)
+        cols["pos"].append(pos)
+        cols["tri"].append(tri.astype(np.uint32) + np.uint32(base))
+        base += n_vert
+        cols["nrm"].append(nrm)
+        if looks:
+            for k, v in (("col", col), ("uv", uv), ("tan", tan), ("nuv", nuv), ("ouv", ouv)):
+                cols[k].append(v)
+            cols["mat"].append(np.full(len(tri), -1 if p.material is None else p.material, dtype=np.int32))
+    if not cols["tri"]:
         return None
-    data = MeshData(np.concatenate(positions), np.concatenate(triangles), None, None, None)
+    counts = [len(q) for q in cols["pos"]]
+    data = MeshData(np.concatenate(cols["pos"]), np.concatenate(cols["tri"]), None, None, None,
+                    normals=_stack(cols["nrm"], counts, 3))
     if looks:
-        data.colors = np.concatenate(colors)
-        if any_uv:
-            data.uv = np.concatenate([u if u is not None else np.zeros((len(c), 2), np.float32)
-                                      for u, c in zip(uvs, colors)])
-        data.material = np.concatenate(mats)
+        data.colors = np.concatenate(cols["col"])
+        data.uv = _stack(cols["uv"], counts, 2)
+        data.tangents = _stack(cols["tan"], counts, 4)
+        data.normal_uv = _stack(cols["nuv"], counts, 2)
+        data.occlusion_uv = _stack(cols["ouv"], counts, 2)
+        data.material = np.concatenate(cols["mat"])
     return data
 
 

@@ -28,6 +28,7 @@ class MeshNode:
     triangles: np.ndarray          # (M, 3) uint32
     mesh_name: str
     look: mt.Look | None = None    # None when the scene has no materials
+    normals: np.ndarray | None = None  # (N, 3) float32 world space, 0 where flat; None: all flat
 
 
 @dataclass
@@ -158,9 +159,11 @@ class Reader(Checker):
                     pos = data.positions.astype(np.float64) @ w[:3, :3].T + w[:3, 3]
                 look = None
                 if data.colors is not None:
-                    look = mt.Look(data.colors, data.uv, data.material, bool(np.linalg.det(w[:3, :3]) < 0))
+                    look = mt.Look(data.colors, data.uv, data.material, bool(np.linalg.det(w[:3, :3]) < 0),
+                                   normal_uv=data.normal_uv, occlusion_uv=data.occlusion_uv,
+                                   tangents=world_tangents(data.tangents, w))
                 out.append(MeshNode(label, np.ascontiguousarray(pos, dtype=np.float32), data.triangles,
-                                    mesh_name, look))
+                                    mesh_name, look, world_normals(data.normals, w)))
                 placements.append((label, m, w))
         return out, placements, n_inst
 
@@ -171,7 +174,7 @@ class Reader(Checker):
         for mn in placed:
             keys = mn.look.material
             if id(keys) in done:  # instances and nodes sharing a mesh share its keys
-                mn.look = mt.Look(mn.look.colors, mn.look.uv, done[id(keys)], mn.look.mirrored)
+                mn.look = mn.look.with_material(done[id(keys)])
                 continue
             uniq = np.unique(keys)
             for k in uniq.tolist():
@@ -181,8 +184,36 @@ class Reader(Checker):
             lut = np.full(int(uniq.max()) + 2, -1, dtype=np.int32)
             lut[uniq + 1] = [where[k] for k in uniq.tolist()]
             done[id(keys)] = lut[keys + 1]
-            mn.look = mt.Look(mn.look.colors, mn.look.uv, done[id(keys)], mn.look.mirrored)
+            mn.look = mn.look.with_material(done[id(keys)])
         return table
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    n = np.linalg.norm(v, axis=1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 0).astype(np.float32)
+
+
+def world_normals(normals: np.ndarray | None, world: np.ndarray) -> np.ndarray | None:
+    """Model-space unit normals through a node's world matrix: by the inverse transpose of its
+    linear part, renormalized (zero rows, the flat ones, stay zero)."""
+    if normals is None:
+        return None
+    m = world[:3, :3]
+    with np.errstate(all="ignore"):
+        inv = np.linalg.inv(m) if np.linalg.det(m) != 0 else np.linalg.pinv(m)
+        return _unit_rows(normals.astype(np.float64) @ inv)  # rows: n^T M^-1 = (M^-T n)^T
+
+
+def world_tangents(tangents: np.ndarray | None, world: np.ndarray) -> np.ndarray | None:
+    """Tangents (xyz, w) through a world matrix: xyz by its linear part, renormalized; w
+    flips with a mirroring matrix, as the bitangent cross(N, T) does."""
+    if tangents is None:
+        return None
+    m = world[:3, :3]
+    with np.errstate(all="ignore"):
+        xyz = _unit_rows(tangents[:, :3].astype(np.float64) @ m.T)
+    w = tangents[:, 3:4] * np.float32(-1.0 if np.linalg.det(m) < 0 else 1.0)
+    return np.ascontiguousarray(np.concatenate([xyz, w], axis=1), dtype=np.float32)
 
 
 def read_gltf(path, scene_index: int | None = None) -> GltfScene:

@@ -13,12 +13,12 @@ SUPPORTED = {
     "KHR_meshopt_compression": "compressed buffer views are decoded (meshoptimizer; not the COLOR filter)",
     "KHR_draco_mesh_compression": "compressed primitives are decoded (DracoPy)",
     "EXT_mesh_gpu_instancing": "every instance is drawn",
-    "KHR_texture_transform": "applied to the base colour texture's coordinates",
-    "EXT_texture_webp": "WebP base colour textures are decoded",
+    "KHR_texture_transform": "applied to each texture's coordinates (base colour, normal, occlusion)",
+    "EXT_texture_webp": "WebP textures are decoded",
     # Shading or scene data that screen-space AO does not use: the file renders correctly
     # without them, so they may be required.
     "KHR_materials_emissive_strength": "ignored (emission is not drawn)",
-    "KHR_materials_unlit": "ignored (Scene3D shades every surface the same way)",
+    "KHR_materials_unlit": "unlit materials show their base colour unshaded (still under the AO)",
     "KHR_lights_punctual": "ignored (Scene3D uses the sample's fixed light)",
     "KHR_materials_variants": "ignored (the default material of each primitive is drawn)",
     "KHR_xmp_json_ld": "ignored (metadata)",
