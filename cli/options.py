@@ -83,6 +83,19 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
     g.add_argument("--cull-back-faces", dest="cull_back_faces", action="store_true", default=None,
                    help="cull back faces of single-sided materials (glTF doubleSided false), as glTF "
                         "viewers do (default: off, every face is drawn)")
+    g.add_argument("--background", default=None, metavar="COLOR",
+                   help="what shows behind the scene: #rrggbb, a CSS colour name (white, steelblue...) or "
+                        "transparent (RGBA output, alpha = the MSAA samples' coverage: straight in PNG and TIFF, "
+                        f"premultiplied in EXR) (default: {_R.background})")
+    g.add_argument("--normal-maps", dest="normal_maps", action="store_true", default=None,
+                   help="the materials' normal textures bend the colour's shading normal (default)")
+    g.add_argument("--no-normal-maps", dest="normal_maps", action="store_false",
+                   help="ignore normal textures: the colour is shaded with the vertex normals")
+    g.add_argument("--baked-ao", dest="baked_ao", action="store_true", default=None,
+                   help="the materials' occlusion textures (the model's baked AO) multiply the composite, with "
+                        "their strength (default)")
+    g.add_argument("--no-baked-ao", dest="baked_ao", action="store_false",
+                   help="ignore occlusion textures: the composite has the screen-space AO alone")
     g.add_argument("--guard-band", type=float, default=None, metavar="F",
                    help="render Scene3D and the AO F x the width and height larger on each side (rounded up to "
                         "8 pixels) and crop, so that occluders just off screen count; 0 disables it, at most "
@@ -171,7 +184,7 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
     b.add_argument("--blur", dest="blur", action="store_true", help="blur the AO (default)")
 
 
-_FLAT_FROM_ARGS = ("msaa", "edge_threshold", "diffuse", "cull_back_faces", "debug_view", "guard_band", "technique", "ao", "quality", "radius",
+_FLAT_FROM_ARGS = ("msaa", "edge_threshold", "diffuse", "cull_back_faces", "background", "normal_maps", "baked_ao", "debug_view", "guard_band", "technique", "ao", "quality", "radius",
                    "radius_scale", "angle_bias", "directions", "steps", "rays_per_dir", "attenuation", "contrast",
                    "seed", "sample_power", "half_res", "blur_radius", "blur_sharpness", "blur_res", "blur", "falloff_range",
                    "thin_occluder_compensation", "thickness", "thickness_fraction", "adaptive_thickness", "blur_mode",

@@ -11,7 +11,7 @@ from ssao.settings import RenderSettings
 
 from .options import add_render_options, add_scene_argument, camera_controls, settings_from_args
 
-AOV_FLAGS = ("ao", "depth", "normal", "color")
+AOV_FLAGS = ("ao", "depth", "normal", "color", "baked_ao")
 
 
 def register(sub) -> None:
@@ -22,11 +22,14 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", default=None, metavar="OUT",
                    help="output image (default: SCENE-NAME.png in the current folder)")
     for k in AOV_FLAGS:
-        what = {"ao": "final AO buffer, 1 = unoccluded (float in EXR, 8-bit in PNG)",
+        what = {"ao": "final screen-space AO buffer, 1 = unoccluded (float in EXR, 8-bit in PNG)",
                 "depth": "linear eye depth (raw in EXR, 0 = background; scaled to [0,1] in PNG)",
-                "normal": "eye-space normals (raw in EXR; n*0.5+0.5 in PNG)",
-                "color": "Scene3D colour before AO (8-bit, the RGBA8 target)"}[k]
-        p.add_argument(f"--{k}-out", default=None, metavar="PATH", help=f"also write the {what}")
+                "normal": "eye-space normals of the triangles, the AO's input (raw in EXR; n*0.5+0.5 in PNG)",
+                "color": "Scene3D colour before the screen-space AO, over the background (linear in EXR, sRGB "
+                         "otherwise)",
+                "baked_ao": "contribution of the materials' occlusion textures, 1 = unoccluded (1 where a "
+                            "surface has none, and on the background; float in EXR, 8-bit in PNG)"}[k]
+        p.add_argument(f"--{k.replace('_', '-')}-out", default=None, metavar="PATH", help=f"also write the {what}")
     p.add_argument("--bent-normal-out", default=None, metavar="PATH",
                    help="also write the bent normals of --technique gtao or bitmask: the unit mean unoccluded "
                         "direction, cosine-weighted, in GL eye space (+z toward the camera, like --normal-out: raw "
@@ -96,12 +99,12 @@ def place_camera(plan: RenderPlan, scene):
 def render_plan(renderer, plan: RenderPlan, scene, camera):
     """Render a plan's frame of `scene` and `camera` (from place_camera); returns the Frame and
     the images to write, as (path, array) pairs."""
-    from ssao.outputs import aov, debug_view
+    from ssao.outputs import aov, main_image
 
-    frame = renderer.render(scene, camera, plan.settings, bent_normals="bent_normal" in plan.aovs)
-    debug = plan.settings.debug_view
-    main_img = debug_view(frame, debug) if debug else frame.color
-    return frame, [(plan.output, main_img)] + [(p, aov(frame, k, p)) for k, p in plan.aovs.items()]
+    frame = renderer.render(scene, camera, plan.settings, bent_normals="bent_normal" in plan.aovs,
+                            baked_ao="baked_ao" in plan.aovs)
+    return frame, [(plan.output, main_image(frame, plan.settings, plan.output))] + [
+        (p, aov(frame, k, p, plan.settings)) for k, p in plan.aovs.items()]
 
 
 def run(args) -> int:

@@ -19,6 +19,7 @@ uniform sampler2D u_color;
 uniform sampler2D u_ao;
 uniform sampler2D u_depth;
 uniform float u_use_ao;
+uniform vec3 u_background;  // linear; where the coverage (the colour's alpha) is short of 1
 #if MSAA_SAMPLES > 1
 uniform sampler2DMS u_depth_ms;
 uniform sampler2D u_edges;
@@ -57,5 +58,6 @@ void main() {
     float ao = texelFetch(u_ao, p, 0).r;
 #endif
     ao = mix(1.0, ao, u_use_ao);
-    o_color = vec4(texelFetch(u_color, p, 0).rgb * ao, ao);
+    vec4 c = texelFetch(u_color, p, 0);  // premultiplied by the coverage
+    o_color = vec4(c.rgb * ao + (1.0 - c.a) * u_background, ao);
 }

@@ -1,13 +1,22 @@
 #version 450 core
-// Scene3D: shaded colour (RGBA8), linear eye depth (R32F), eye-space normal (RGBA8_SNORM).
+// Scene3D: shaded colour (RGBA16F, linear, alpha 1: the resolve makes it the coverage), linear
+// eye depth (R32F), eye-space normal (RGBA8_SNORM).
 // The normal comes from derivatives of the eye position, so it is orthogonal to the
-// actual triangle rather than an interpolated vertex normal (whitepaper, Code Overview).
+// actual triangle rather than an interpolated vertex normal (whitepaper, Code Overview). The
+// colour is shaded apart (common/shading.glsl): with the vertex normals and the normal map.
+// Compile-time, besides shading.glsl's: MATERIALS, TEXTURED, ALPHA_CUTOUT, UNLIT, PEEL,
+// BAKED_AO_OUT (a fourth target gets 1 - the baked occlusion), AO_MAPPED_NORMAL (the normal
+// buffer gets the shading normal instead: for measurements, see QUALITY.md).
+#include "common/shading.glsl"
 in vec3 v_eye;
 uniform float u_diffuse;   // 1: shaded base colour ("Show Diffuse"); 0: uniform white
 uniform float u_ortho;
 layout(location = 0) out vec4 o_color;
 layout(location = 1) out float o_depth;
 layout(location = 2) out vec4 o_normal;
+#ifdef BAKED_AO_OUT
+layout(location = 3) out float o_baked;  // 1 - baked occlusion: the background's clear 0 is none
+#endif
 #ifdef MATERIALS
 in vec4 v_color;
 in vec2 v_uv;
@@ -19,10 +28,7 @@ uniform vec2 u_mirror;           // 1 per axis whose wrap is MIRRORED_REPEAT (th
 // Base colour: vertex colour (the material's factor x COLOR_0) x the texture, linear RGBA.
 vec4 base_color() {
 #ifdef TEXTURED
-    // Mirrored repeat folds the coordinate into [0, 1]; the gradients of the unfolded one
-    // pick the mip level, so the folds leave no seams.
-    vec2 uv = mix(v_uv, 1.0 - abs(mod(v_uv, 2.0) - 1.0), u_mirror);
-    return v_color * textureGrad(u_base_color, uv, dFdx(v_uv), dFdy(v_uv));
+    return v_color * sample_wrapped(u_base_color, v_uv, u_mirror);
 #else
     return v_color;
 #endif
@@ -57,8 +63,12 @@ void main() {
     vec3 n = normalize(cross(dFdx(v_eye), dFdy(v_eye)));
     vec3 to_eye = u_ortho > 0.5 ? vec3(0.0, 0.0, 1.0) : -v_eye;
     if (dot(n, to_eye) < 0.0) n = -n;
-    vec3 light = normalize(vec3(0.35, 0.6, 0.7));
-    float shade = 0.35 + 0.65 * max(dot(n, light), 0.0);
+    vec3 n_shade = shading_normal(n, v_eye);
+#ifdef UNLIT
+    float shade = 1.0;  // KHR_materials_unlit: the base colour as it is
+#else
+    float shade = sample_light(n_shade);
+#endif
 #ifdef MATERIALS
     vec4 base = base_color();
 #ifdef ALPHA_CUTOUT
@@ -68,9 +78,23 @@ void main() {
 #else
     vec3 albedo = vec3(0.35, 0.85, 0.35);  // the sample's green: a scene without materials
 #endif
-    o_color = vec4(mix(vec3(1.0), albedo * shade, u_diffuse), 1.0);
+#ifdef OCCLUSION_MAP
+    float baked = baked_occlusion();
+#else
+    float baked = 1.0;
+#endif
+    // The baked occlusion multiplies the colour per sample, so the composite's colour x AO is
+    // the glTF viewer's colour x occlusion x the screen-space AO.
+    o_color = vec4(mix(vec3(1.0), albedo * shade, u_diffuse) * baked, 1.0);
     o_depth = -v_eye.z;
+#ifdef AO_MAPPED_NORMAL
+    o_normal = vec4(n_shade, 1.0);
+#else
     o_normal = vec4(n, 1.0);
+#endif
+#ifdef BAKED_AO_OUT
+    o_baked = 1.0 - baked;
+#endif
 #ifdef PEEL
     float facing = gl_FrontFacing ? 1.0 : -1.0;
     o_depth *= facing;

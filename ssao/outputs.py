@@ -1,9 +1,26 @@
-"""Turning a Frame into the images users write: the composite, AOVs and debug views."""
+"""Turning a Frame into the images users write: the composite, AOVs and debug views.
+
+The picture (the composite, --color-out, --debug-view color) is linear in a float file (EXR)
+and sRGB-encoded in the 8- and 16-bit ones (ssao.color.display_pixels); over a transparent
+background it carries the coverage as alpha. The other buffers are data, written as they are."""
 from __future__ import annotations
 
 import numpy as np
 
+from .color import display_pixels
 from .errors import UserError
+
+
+def is_float_file(path) -> bool:
+    return path is not None and str(path).lower().endswith(".exr")
+
+
+def picture(frame, rgb: np.ndarray, settings, path=None) -> np.ndarray:
+    """`rgb` (the composite or the Scene3D colour, linear, over the background) as `path`'s
+    format stores a picture (None: as a PNG, which `ssao view` shows)."""
+    transparent = settings is not None and settings.background_color.transparent
+    alpha = frame.alpha if transparent else None
+    return display_pixels(rgb, alpha, linear_file=is_float_file(path))
 
 
 def depth_display(depth: np.ndarray) -> np.ndarray:
@@ -19,10 +36,10 @@ def normal_display(normal: np.ndarray, background: np.ndarray) -> np.ndarray:
     return out
 
 
-def debug_view(frame, name: str) -> np.ndarray:
+def debug_view(frame, name: str, settings=None, path=None) -> np.ndarray:
     """The intermediate buffer named by --debug-view."""
     if name == "color":
-        return frame.scene_color
+        return picture(frame, frame.scene_color, settings, path)
     if name == "depth":
         return depth_display(frame.depth)
     if name == "depth2":
@@ -45,14 +62,19 @@ def debug_view(frame, name: str) -> np.ndarray:
     raise UserError(f"unknown debug view {name!r}")
 
 
-def aov(frame, kind: str, path: str) -> np.ndarray:
-    """An AOV for --ao-out / --depth-out / --normal-out / --color-out / --bent-normal-out. Float formats (EXR)
-    get raw values; display formats get a [0, 1] mapping."""
-    is_float = str(path).lower().endswith(".exr")
+def aov(frame, kind: str, path: str, settings=None) -> np.ndarray:
+    """An AOV for --ao-out / --depth-out / --normal-out / --color-out / --bent-normal-out /
+    --baked-ao-out. Float formats (EXR) get raw values; display formats get a [0, 1] mapping
+    (the colour: sRGB, see picture)."""
+    is_float = is_float_file(path)
     if kind == "ao":
         return frame.ao
+    if kind == "baked_ao":
+        if frame.baked_ao is None:
+            raise ValueError("the frame was rendered without baked_ao=True")
+        return frame.baked_ao
     if kind == "color":
-        return frame.scene_color
+        return picture(frame, frame.scene_color, settings, path)
     if kind == "depth":
         return frame.depth if is_float else depth_display(frame.depth)
     if kind == "normal":
@@ -62,7 +84,9 @@ def aov(frame, kind: str, path: str) -> np.ndarray:
     raise ValueError(kind)
 
 
-def main_image(frame, settings) -> np.ndarray:
+def main_image(frame, settings, path=None) -> np.ndarray:
     """The picture `ssao render` writes to OUT (and `ssao view` shows): the composite, or the
-    --debug-view buffer."""
-    return debug_view(frame, settings.debug_view) if settings.debug_view else frame.color
+    --debug-view buffer, as `path`'s format stores it (None: a PNG's)."""
+    if settings.debug_view:
+        return debug_view(frame, settings.debug_view, settings, path)
+    return picture(frame, frame.color, settings, path)

@@ -28,8 +28,8 @@ MEMORY_BUDGET_BYTES = 6 * 1024**3
 class Frame:
     """One rendered frame. Images are top row first; depth is linear eye depth, 0 = background."""
 
-    color: np.ndarray          # (H, W, 3) float32 composite, colour x AO
-    scene_color: np.ndarray    # (H, W, 3) float32 Scene3D colour before AO
+    color: np.ndarray          # (H, W, 3) float32 linear composite, colour x AO, over the background
+    scene_color: np.ndarray    # (H, W, 3) float32 linear Scene3D colour before AO, over the background
     depth: np.ndarray          # (H, W) float32
     normal: np.ndarray         # (H, W, 3) float32 eye-space (GL convention: +z toward the camera)
     ao: np.ndarray             # (H, W) float32 final AO, 1 = unoccluded
@@ -41,6 +41,13 @@ class Frame:
     # request (render(bent_normals=True), gtao and bitmask). Unblurred; a half-res AO's are
     # repeated to full size.
     bent_normal: np.ndarray | None = None
+    # (H, W) float32 coverage of the resolved MSAA samples (0 background, 1 inside, between on
+    # edges): the alpha of a transparent background, by which color and scene_color are then
+    # premultiplied.
+    alpha: np.ndarray | None = None
+    # (H, W) float32 the materials' occlusion textures' contribution (1 = none, and on the
+    # background), on request (render(baked_ao=True)).
+    baked_ao: np.ndarray | None = None
     timings: dict = field(default_factory=dict)  # pass name -> GPU ms
     camera: Camera | None = None
     radius: float = 0.0
@@ -85,8 +92,8 @@ def render_size(settings: RenderSettings) -> tuple[int, int]:
 
 def estimate_bytes(width: int, height: int, samples: int, layers: int = 1) -> int:
     """GPU memory of one frame's targets, estimated before allocation."""
-    per_sample = 4 + 4 + 4 + 4          # colour, depth, normal, z-buffer
-    per_pixel = 12 + 3 * 8 + 8 + 16 + 16  # resolved, AO (RG32F x 3), upsample or edges, composite, slack
+    per_sample = 8 + 4 + 4 + 4          # colour (RGBA16F), depth, normal, z-buffer
+    per_pixel = 16 + 3 * 8 + 8 + 16 + 16  # resolved, AO (RG32F x 3), upsample or edges, composite, slack
     per_layer = 4 + 4 + 4               # a peeled layer's depth, normal and z-buffer
     return width * height * (per_sample * samples + per_pixel + per_layer * (layers - 1))
 
@@ -156,29 +163,41 @@ class Renderer:
         self._targets = {}
         self._target_key = None
 
-    def _ensure_targets(self, size, samples, layers=1):
-        key = (size, samples, layers)
+    def _ensure_targets(self, size, samples, layers=1, baked=False):
+        key = (size, samples, layers, baked)
         if key == self._target_key:
             return self._targets
         self._release_targets()
         ctx, t = self.ctx, {}
-        t["color"] = ctx.texture(size, 4, dtype="f1")
+        # Linear colour in half floats: 8 bits of linear light would band the darks once encoded.
+        t["color"] = ctx.texture(size, 4, dtype="f2")
         t["depth"] = ctx.texture(size, 1, dtype="f4")
         t["normal"] = ctx.texture(size, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
         for k in ("depth", "normal"):
             t[k].filter = (ctx.NEAREST if hasattr(ctx, "NEAREST") else 0x2600,) * 2
+        if baked:  # --baked-ao-out: 1 - the baked occlusion (glsl/scene3d.frag's BAKED_AO_OUT)
+            t["baked"] = ctx.texture(size, 1, dtype="f1")
         if samples > 1:
-            t["color_ms"] = ctx.texture(size, 4, dtype="f1", samples=samples)
+            t["color_ms"] = ctx.texture(size, 4, dtype="f2", samples=samples)
             t["depth_ms"] = ctx.texture(size, 1, dtype="f4", samples=samples)
             t["normal_ms"] = ctx.texture(size, 4, dtype="f1", samples=samples, internal_format=GL_RGBA8_SNORM)
             t["zbuf_ms"] = ctx.depth_renderbuffer(size, samples=samples)
-            t["fbo_scene"] = ctx.framebuffer([t["color_ms"], t["depth_ms"], t["normal_ms"]], t["zbuf_ms"])
+            extra = []
+            if baked:
+                t["baked_ms"] = ctx.texture(size, 1, dtype="f1", samples=samples)
+                t["fbo_baked_ms"] = ctx.framebuffer([t["baked_ms"]])
+                t["fbo_baked"] = ctx.framebuffer([t["baked"]])
+                extra = [t["baked_ms"]]
+            t["fbo_scene"] = ctx.framebuffer([t["color_ms"], t["depth_ms"], t["normal_ms"], *extra], t["zbuf_ms"])
             t["fbo_color_ms"] = ctx.framebuffer([t["color_ms"]])
             t["fbo_color"] = ctx.framebuffer([t["color"]])
             t["fbo_resolve"] = ctx.framebuffer([t["depth"], t["normal"]])
         else:
             t["zbuf"] = ctx.depth_renderbuffer(size)
-            t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"]], t["zbuf"])
+            extra = [t["baked"]] if baked else []
+            t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"], *extra], t["zbuf"])
+            if baked:
+                t["fbo_baked"] = ctx.framebuffer([t["baked"]])
         # RGB colour x AO, A the AO: one float target (EXR/TIFF keep it unquantized)
         t["out_color"] = ctx.texture(size, 4, dtype="f4")
         t["fbo_out"] = ctx.framebuffer([t["out_color"]])
@@ -194,11 +213,12 @@ class Renderer:
         self._targets, self._target_key = t, key
         return t
 
-    def _ensure_mesh(self, scene: Scene, view: np.ndarray):
+    def _ensure_mesh(self, scene: Scene, view: np.ndarray, shading=scene3d_pass.Shading()):
         # Keyed on the programs too: a shader reload replaces them and the VAOs must follow.
-        progs = tuple(id(self.lib.get(scene3d_pass.spec_for(m)))
+        normals = scene.normals is not None
+        progs = tuple(id(self.lib.get(scene3d_pass.spec_for(m, normals=normals, shading=shading)))
                       for m in ([None] if scene.looks is None else scene.materials))
-        key = (id(scene), progs)
+        key = (id(scene), progs, shading)
         if key != self._mesh_key:
             # The draw orders depend on the scene alone: a shader reload keeps them.
             old = self._mesh
@@ -206,7 +226,7 @@ class Renderer:
             self._release_mesh()
             if not sum(len(idx) for _, _, idx in scene.meshes):
                 raise UserError(f"scene {scene.name + ' ' if scene.name else ''}has no triangles to render")
-            self._mesh, self._mesh_key = scene3d_pass.Geometry(self.ctx, self.lib, scene, orders), key
+            self._mesh, self._mesh_key = scene3d_pass.Geometry(self.ctx, self.lib, scene, orders, shading), key
         view_key = np.asarray(view, dtype=np.float64).tobytes()
         if view_key != self._order_view:  # the index order is a function of the view alone
             self._mesh.order(view)
@@ -237,10 +257,14 @@ class Renderer:
 
     # --- rendering ----------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,
-               *, read_back: bool = True, bent_normals: bool = False, **overrides) -> Frame:
+               *, read_back: bool = True, bent_normals: bool = False, baked_ao: bool = False,
+               mapped_ao_normals: bool = False, **overrides) -> Frame:
         """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
         keyword overrides use the flat setting names (`quality="high"`, `directions=8`).
-        `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal."""
+        `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal, `baked_ao`
+        Frame.baked_ao. `mapped_ao_normals` gives the AO the colour's shading normals (vertex
+        normals bent by the normal maps) instead of the triangles' own: a measurement's
+        variant (QUALITY.md, normal maps and the AO), not the method."""
         self.make_current()
         settings = settings or RenderSettings()
         if overrides:
@@ -255,8 +279,9 @@ class Renderer:
         view_cam = camera if (w, h) == settings.size else widened(camera, settings.height, h)
         ao_s = settings.ao
         layers = ao_s.depth_layers
-        t = self._ensure_targets((w, h), samples, layers)
-        geometry = self._ensure_mesh(scene, camera.view)
+        t = self._ensure_targets((w, h), samples, layers, baked_ao)
+        shading = scene3d_pass.Shading(settings.normal_maps, settings.baked_ao, baked_ao, mapped_ao_normals)
+        geometry = self._ensure_mesh(scene, camera.view, shading)
         radius = constants.ao_radius(ao_s, scene.diagonal)
         timings: dict = {}
         lib = self.lib
@@ -266,7 +291,8 @@ class Renderer:
             cull=settings.cull_back_faces))
         if samples > 1:
             self._timed("resolve", timings, lambda: resolve_pass.run(
-                lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"]))
+                lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"],
+                baked=(t["fbo_baked_ms"], t["fbo_baked"]) if baked_ao else None))
         if layers > 1:
             self._timed("peel", timings, lambda: scene3d_pass.run(
                 lib, t["fbo_peel"], geometry, camera.view, proj, diffuse=False, ortho=camera.is_ortho,
@@ -285,12 +311,14 @@ class Renderer:
         else:
             ao_tex = t["depth"]  # unused by the composite when use_ao is off
         t["fbo_out"].extra = crop if (w, h) != settings.size else None  # the read-back's pixels alone
+        background = settings.background_color
         self._timed("composite", timings, lambda: composite_pass.run(
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,
-            t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam))
+            t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam,
+            background=background.rgb))
         frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
         if read_back:
-            self._read_back(frame, t, crop, use_ao, edges)
+            self._read_back(frame, t, crop, use_ao, edges, background)
             if bent_normals:
                 frame.bent_normal = self._read_bent(crop, ao_s.half_res, frame.depth)
         return frame
@@ -305,7 +333,7 @@ class Renderer:
             b = np.repeat(np.repeat(b, 2, 0), 2, 1)[:h, :w]
         return np.where((depth > 0)[..., None], b[::-1], np.float32(0.0)).astype(np.float32)
 
-    def _read_back(self, frame, t, crop, use_ao, edges):
+    def _read_back(self, frame, t, crop, use_ao, edges, background):
         x0, y0, w, h = crop  # the requested image inside the render targets (all of them
         # without a guard band); x0 and y0 are even, so a half-res texture crops at x0/2, y0/2
 
@@ -331,7 +359,14 @@ class Renderer:
         frame.color = np.array(out[..., :3], order="C", copy=True)
         frame.ao = np.array(out[..., 3], order="C", copy=True)
         scene_fbo = t.get("fbo_color") or t["fbo_scene"]
-        frame.scene_color = np.divide(view(scene_fbo, 0, 3, "f1"), np.float32(255.0), dtype=np.float32)
+        scene_rgba = view(scene_fbo, 0, 4)  # premultiplied: the resolve averaged background samples' 0
+        frame.alpha = np.array(scene_rgba[..., 3], order="C", copy=True)
+        frame.scene_color = np.array(scene_rgba[..., :3], order="C", copy=True)
+        if any(background.rgb):  # the composite adds the background; the colour buffer has none
+            frame.scene_color += (1.0 - frame.alpha)[..., None] * np.asarray(background.rgb, np.float32)
+        if "fbo_baked" in t:
+            frame.baked_ao = np.subtract(np.float32(1.0), img(t["fbo_baked"], 0, 1, "f1") / np.float32(255.0),
+                                         dtype=np.float32)
         res_fbo = t.get("fbo_resolve")
         if res_fbo is not None:
             frame.depth, frame.normal = img(res_fbo, 0, 1), img(res_fbo, 1, 3)

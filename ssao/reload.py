@@ -162,7 +162,7 @@ class LiveSession:
         self.output = str(output)
         self._load_scene, self._load_settings = load_scene, load_settings
         self.scene_files = {Path(f).resolve() for f in scene_files}
-        self.picture = picture or _default_picture
+        self.picture = picture or (lambda frame, settings: _default_picture(frame, settings, self.output))
         self.write = write or images.write_image
         self.stdout, self.stderr = stdout, stderr
         self.scene = self.camera = None
@@ -228,10 +228,10 @@ class LiveSession:
         print(f"[{stamp}] {kept}; waiting for changes", file=err, flush=True)
 
 
-def _default_picture(frame, settings):
+def _default_picture(frame, settings, path=None):
     from .outputs import main_image
 
-    return main_image(frame, settings)
+    return main_image(frame, settings, path)
 
 
 def watch_loop(session: LiveSession, watcher: ChangeWatcher, *, max_renders: int | None = None,

@@ -261,6 +261,18 @@ class RenderSettings:
     # glTF doubleSided false asks for back faces to be culled; off by default: on closed meshes
     # it changes only z-tie pixels, and the bundled scenes' references were made without it.
     cull_back_faces: bool = False
+    # What shows behind the scene (ssao.color.parse_background): a colour, or "transparent"
+    # for RGBA output with the MSAA coverage as alpha.
+    background: str = "black"
+    normal_maps: bool = True        # the materials' normalTexture bends the colour's shading normal
+    baked_ao: bool = True           # the materials' occlusionTexture multiplies the composite
+
+    @property
+    def background_color(self):
+        """The parsed background (ssao.color.Background)."""
+        from .color import parse_background
+
+        return parse_background(self.background)
 
     def __post_init__(self):
         _range("width", self.width, 1, 1 << 20, integer=True)
@@ -270,6 +282,11 @@ class RenderSettings:
                             f"both ways), got {self.gtao.slices}")
         _flag("diffuse", self.diffuse)
         _flag("cull_back_faces", self.cull_back_faces)
+        _flag("normal_maps", self.normal_maps)
+        _flag("baked_ao", self.baked_ao)
+        from .color import parse_background
+
+        parse_background(self.background)  # a bad colour is a UserError here, before any GL
         _range("guard_band", self.guard_band, 0, MAX_GUARD_BAND)
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise UserError(f"debug_view must be one of {', '.join(DEBUG_VIEWS)}, got {self.debug_view!r}")
@@ -287,7 +304,8 @@ class RenderSettings:
 FLAT_NAMES: dict[str, tuple[str | None, str]] = {
     "width": (None, "width"), "height": (None, "height"), "diffuse": (None, "diffuse"),
     "debug_view": (None, "debug_view"), "cull_back_faces": (None, "cull_back_faces"),
-    "guard_band": (None, "guard_band"),
+    "guard_band": (None, "guard_band"), "background": (None, "background"),
+    "normal_maps": (None, "normal_maps"), "baked_ao": (None, "baked_ao"),
     "technique": ("ao", "technique"), "radius": ("ao", "radius"), "radius_scale": ("ao", "radius_scale"),
     "directions": ("ao", "directions"), "steps": ("ao", "steps"), "attenuation": ("ao", "attenuation"),
     "contrast": ("ao", "contrast"), "seed": ("ao", "seed"), "sample_power": ("ao", "sample_power"),

@@ -463,7 +463,7 @@ class ViewApp:
             return
         path = Path(path) if path else fresh_path(Path.cwd(), f"{self.stem}-view", ".png")
         try:
-            write_image(path, main_image(frame, self.settings))
+            write_image(path, main_image(frame, self.settings, path))
         except UserError as exc:
             self.fail(str(exc))
             return
@@ -856,7 +856,7 @@ class ViewApp:
             from .images import write_image
             from .outputs import main_image
 
-            write_image(args.screenshot, main_image(frame, self.settings))
+            write_image(args.screenshot, main_image(frame, self.settings, args.screenshot))
             print(args.screenshot, flush=True)
         return 0
 

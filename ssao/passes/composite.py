@@ -12,11 +12,13 @@ def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: 
 
 
 def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, edges=None, *,
-        normal=None, normal_ms=None, camera=None) -> None:
+        normal=None, normal_ms=None, camera=None, background=(0.0, 0.0, 0.0)) -> None:
+    """`background`: linear RGB added where the colour's coverage (its alpha) is short of 1."""
     upsample = use_ao and ao_scale > 1
     detail = upsample and blur.mode == "detail"
     textures = {"u_color": color, "u_ao": ao_tex, "u_depth": depth}
-    uniforms = {"u_use_ao": 1.0 if use_ao else 0.0, "u_sharpness": float(blur.depth_sharpness)}
+    uniforms = {"u_use_ao": 1.0 if use_ao else 0.0, "u_sharpness": float(blur.depth_sharpness),
+                "u_background": tuple(float(c) for c in background)}
     samples = 1
     per_sample = upsample and depth_ms is not None and edges is not None
     if per_sample:

@@ -1,11 +1,15 @@
 """Scene3D: one draw writes colour, linear eye depth and eye-space normal (MRT).
 
 A scene without materials is one draw of SPEC (the sample's flat green). A scene with
-materials (ssao.materials) is one draw per batch of materials that share GL state (texture
-and sampler, alpha cut-out, culling), with the shader variant the batch needs (defines
-MATERIALS, TEXTURED, ALPHA_CUTOUT; see spec_for). A cut-out's fragment shader discards texels
-below the cutoff, so they are missing from colour, depth and normals alike (and from the AO)."""
+materials (ssao.materials) is one draw per batch of materials that share GL state (textures
+and samplers, alpha cut-out, culling), with the shader variant the batch needs (defines
+MATERIALS, TEXTURED, ALPHA_CUTOUT, NORMAL_MAP, OCCLUSION_MAP, UNLIT; see spec_for). A
+cut-out's fragment shader discards texels below the cutoff, so they are missing from colour,
+depth and normals alike (and from the AO). A scene with vertex normals shades its colour with
+them (VERTEX_NORMALS); the normal buffer stays the triangles' own (glsl/common/shading.glsl)."""
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -14,12 +18,20 @@ from ..shaders import ProgramSpec
 
 SPEC = ProgramSpec.make(vertex="scene3d.vert", fragment="scene3d.frag")
 GL_SRGB8_ALPHA8 = 0x8C43
+# Texture units: the base colour, the peel's layer-1 depth, the normal map, the occlusion.
+UNIT_BASE, UNIT_PEEL, UNIT_NORMAL, UNIT_OCCLUSION = 0, 1, 2, 3
 
 
-def spec_for(material=None, peel: bool = False) -> ProgramSpec:
-    """The Scene3D program; with `peel`, the second depth layer's variant (PEEL:
-    glsl/scene3d.frag), which any Scene3D program can be. (No materials on this branch yet.)"""
-    return ProgramSpec.make(vertex="scene3d.vert", fragment="scene3d.frag", PEEL=1) if peel else SPEC
+@dataclass(frozen=True)
+class Shading:
+    """What Scene3D draws of the materials' other textures (RenderSettings.normal_maps and
+    baked_ao), whether it writes the baked occlusion to its own target (--baked-ao-out), and
+    whether the normal buffer takes the shading normal (a measurement's variant)."""
+
+    normal_maps: bool = True
+    baked_ao: bool = True
+    baked_out: bool = False
+    ao_mapped_normal: bool = False
 
 GRID = 32  # draw-order bins per axis
 
@@ -57,21 +69,48 @@ class DrawOrder:
         return self.triangles[perm].reshape(-1)
 
 
+def _per_vertex(scene, arrays, comps: int) -> np.ndarray | None:
+    """One array per mesh (None: zeros) concatenated as float32; None if every one is None."""
+    if arrays is None or all(a is None for a in arrays):
+        return None
+    return np.concatenate([a if a is not None else np.zeros((len(p), comps), "f4")
+                           for a, (_, p, _) in zip(arrays, scene.meshes)]).astype("f4")
+
+
+def vertex_streams(scene) -> dict:
+    """A scene's vertex attributes by their Scene3D input name (in_position, in_color, in_uv,
+    in_normal, in_tangent, in_normal_uv, in_occlusion_uv), float32, each only where some mesh
+    has it. Pure numpy."""
+    out = {"in_position": np.concatenate([p for _, p, _ in scene.meshes]).astype("f4")}
+    nrm = _per_vertex(scene, scene.normals, 3)
+    if nrm is not None:
+        out["in_normal"] = nrm
+    if scene.looks is not None:
+        out["in_color"] = np.concatenate([lk.colors for lk in scene.looks]).astype("f4")
+        for name, attr, comps in (("in_uv", "uv", 2), ("in_tangent", "tangents", 4),
+                                  ("in_normal_uv", "normal_uv", 2), ("in_occlusion_uv", "occlusion_uv", 2)):
+            a = _per_vertex(scene, [getattr(lk, attr) for lk in scene.looks], comps)
+            if a is not None:
+                out[name] = a
+    return out
+
+
+STREAM_FORMATS = {"in_position": "3f", "in_color": "4f", "in_uv": "2f", "in_normal": "3f", "in_tangent": "4f",
+                  "in_normal_uv": "2f", "in_occlusion_uv": "2f"}
+
+
 def batches(scene) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, list]:
     """A scene's vertex data and draw batches, pure numpy: positions (N,3) f4, colours (N,4)
     f4 and uvs (N,2) f4 (None for a scene without materials), and [(Material, triangles
     (T,3) u4)] in order of first use. Without materials: one batch of every triangle, in
     file order. Triangles of mirrored meshes are turned back to counter-clockwise."""
+    streams = vertex_streams(scene)
     starts = np.cumsum([0] + [len(p) for _, p, _ in scene.meshes[:-1]])
-    pos = np.concatenate([p for _, p, _ in scene.meshes]).astype("f4")
+    pos = streams["in_position"]
     if scene.looks is None:
         tri = np.concatenate([idx.astype(np.uint32) + np.uint32(b) for (_, _, idx), b in zip(scene.meshes, starts)])
         return pos, None, None, [(None, tri)]
-    colors = np.concatenate([lk.colors for lk in scene.looks]).astype("f4")
-    uvs = None
-    if any(lk.uv is not None for lk in scene.looks):
-        uvs = np.concatenate([lk.uv if lk.uv is not None else np.zeros((len(p), 2), "f4")
-                              for lk, (_, p, _) in zip(scene.looks, scene.meshes)]).astype("f4")
+    colors, uvs = streams["in_color"], streams.get("in_uv")
     tris, mats = [], []
     for (_, _, idx), lk, b in zip(scene.meshes, scene.looks, starts):
         t = idx.astype(np.uint32) + np.uint32(b)
@@ -89,17 +128,32 @@ def batches(scene) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, li
     return pos, colors, uvs, out
 
 
-def spec_for(material, peel: bool = False) -> ProgramSpec:
-    """The Scene3D program a batch of `material` draws with (None: a scene without materials);
-    with `peel`, its second-depth-layer variant (PEEL: glsl/scene3d.frag), which keeps the
-    batch's cut-out so that holes are holes in layer 2 too."""
+def spec_for(material, peel: bool = False, *, normals: bool = False, shading: Shading = Shading()) -> ProgramSpec:
+    """The Scene3D program a batch of `material` draws with (None: a scene without materials),
+    in a scene with vertex normals or not (`normals`), as `shading` says; with `peel`, its
+    second-depth-layer variant (PEEL: glsl/scene3d.frag), which keeps the batch's cut-out so
+    that holes are holes in layer 2 too, and writes only depth and normal (no shading)."""
     defines = {"PEEL": 1} if peel else {}
+    if normals and not peel:
+        defines["VERTEX_NORMALS"] = 1
     if material is not None:
         defines["MATERIALS"] = 1
         if material.texture is not None:
             defines["TEXTURED"] = 1
         if material.cutoff is not None:
             defines["ALPHA_CUTOUT"] = 1
+        if not peel:
+            if material.normal_map is not None and shading.normal_maps and not material.unlit:
+                defines["NORMAL_MAP"] = 1
+            if material.occlusion is not None and shading.baked_ao:
+                defines["OCCLUSION_MAP"] = 1
+            if material.unlit:
+                defines["UNLIT"] = 1
+    if not peel:
+        if shading.baked_out:
+            defines["BAKED_AO_OUT"] = 1
+        if shading.ao_mapped_normal and "VERTEX_NORMALS" in defines:
+            defines["AO_MAPPED_NORMAL"] = 1
     if not defines:
         return SPEC
     return ProgramSpec.make(vertex="scene3d.vert", fragment="scene3d.frag", **defines)
@@ -110,31 +164,35 @@ class Geometry:
     vertex array and texture. The vertex arrays follow the programs (a shader reload replaces
     them); the draw orders depend on the scene alone and are kept."""
 
-    def __init__(self, ctx, lib, scene, orders=None):
-        self.ctx, self.scene = ctx, scene
+    def __init__(self, ctx, lib, scene, orders=None, shading: Shading = Shading()):
+        self.ctx, self.scene, self.shading = ctx, scene, shading
         top = int(ctx.info["GL_MAX_TEXTURE_SIZE"])
         for m in scene.materials:  # before anything is allocated
-            if m.texture is not None and max(m.texture.size) > top:
-                from ..errors import UserError
+            for what, tex in (("texture", m.texture), ("normal texture", m.normal_map and m.normal_map.texture),
+                              ("occlusion texture", m.occlusion and m.occlusion.texture)):
+                if tex is not None and max(tex.size) > top:
+                    from ..errors import UserError
 
-                raise UserError(f"the texture of material {m.name!r} is {m.texture.size[0]}x{m.texture.size[1]}, "
-                                f"over this driver's GL_MAX_TEXTURE_SIZE {top}")
-        pos, colors, uvs, groups = batches(scene)
-        self.buffers = [ctx.buffer(pos.tobytes())]
-        layout = [(self.buffers[0], "3f", "in_position")]
-        if colors is not None:
-            self.buffers.append(ctx.buffer(colors.tobytes()))
-            layout.append((self.buffers[-1], "4f", "in_color"))
-        if uvs is not None:
-            self.buffers.append(ctx.buffer(uvs.tobytes()))
-            layout.append((self.buffers[-1], "2f", "in_uv"))
-        self.orders = orders or [DrawOrder(pos, tri) for _, tri in groups]
+                    raise UserError(f"the {what} of material {m.name!r} is {tex.size[0]}x{tex.size[1]}, "
+                                    f"over this driver's GL_MAX_TEXTURE_SIZE {top}")
+        _, _, _, groups = batches(scene)
+        streams = vertex_streams(scene)
+        self.normals = "in_normal" in streams
+        self.buffers, layout = [], []
+        for name, data in streams.items():
+            self.buffers.append(ctx.buffer(data.tobytes()))
+            layout.append((self.buffers[-1], STREAM_FORMATS[name], name))
+        self.orders = orders or [DrawOrder(streams["in_position"], tri) for _, tri in groups]
         self.draws, self._textures = [], {}
         self._layout, self._peel_vaos, self._peel_progs = layout, None, None
         for (material, tri), order in zip(groups, self.orders):
             ibo = ctx.buffer(reserve=4 * 3 * len(order.triangles))
-            vao = self._vertex_array(lib.get(spec_for(material)), ibo)
+            vao = self._vertex_array(lib.get(self.spec(material)), ibo)
             self.draws.append((material, vao, ibo, self._texture(material)))
+
+    def spec(self, material, peel: bool = False) -> ProgramSpec:
+        """The program a batch of `material` draws with in this scene."""
+        return spec_for(material, peel, normals=self.normals, shading=self.shading)
 
     def _vertex_array(self, prog, ibo):
         used = [entry for entry in self._layout if entry[2] in prog]
@@ -143,7 +201,7 @@ class Geometry:
     def peel_vaos(self, lib) -> list:
         """Per batch, its vertex array for the peel program (spec_for(material, peel=True)) on
         the same buffers and index order; remade when a shader reload replaces a program."""
-        progs = [lib.get(spec_for(material, peel=True)) for material, _, _, _ in self.draws]
+        progs = [lib.get(self.spec(material, peel=True)) for material, _, _, _ in self.draws]
         if self._peel_progs is None or any(a is not b for a, b in zip(progs, self._peel_progs)):
             self._release_peel()
             self._peel_vaos = [self._vertex_array(prog, ibo) for prog, (_, _, ibo, _) in zip(progs, self.draws)]
@@ -155,18 +213,29 @@ class Geometry:
             vao.release()
         self._peel_vaos, self._peel_progs = None, None
 
-    def _texture(self, material):
-        """The material's texture in GL (sRGB, its sampler's filters and wraps), shared by
-        the batches that use it; None without one."""
-        if material is None or material.texture is None:
-            return None
-        tex = material.texture
-        key = (id(tex), material.sampler)
+    def _texture(self, material) -> dict:
+        """The material's textures in GL by unit (the base colour sRGB, the normal map and the
+        occlusion linear; each with its sampler's filters and wraps), shared by the batches
+        that use them; empty without any."""
+        if material is None:
+            return {}
+        out = {}
+        spec = self.spec(material)
+        if material.texture is not None:
+            out[UNIT_BASE] = self._gl_texture(material.texture, material.sampler, srgb=True)
+        if "NORMAL_MAP" in dict(spec.defines):
+            out[UNIT_NORMAL] = self._gl_texture(material.normal_map.texture, material.normal_map.sampler, srgb=False)
+        if "OCCLUSION_MAP" in dict(spec.defines):
+            out[UNIT_OCCLUSION] = self._gl_texture(material.occlusion.texture, material.occlusion.sampler, srgb=False)
+        return out
+
+    def _gl_texture(self, tex, smp, srgb: bool):
+        key = (id(tex), smp, srgb)
         if key not in self._textures:
             rgba = tex.rgba
             size = (rgba.shape[1], rgba.shape[0])
-            gl = self.ctx.texture(size, 4, np.ascontiguousarray(rgba).tobytes(), internal_format=GL_SRGB8_ALPHA8)
-            smp = material.sampler
+            fmt = {"internal_format": GL_SRGB8_ALPHA8} if srgb else {}
+            gl = self.ctx.texture(size, 4, np.ascontiguousarray(rgba).tobytes(), **fmt)
             if smp.mipmaps:
                 gl.build_mipmaps()
             gl.filter = (smp.min_filter, smp.mag_filter)
@@ -194,14 +263,38 @@ class Geometry:
         self.draws, self.buffers, self._textures = [], [], {}
 
 
+def material_uniforms(material, defines: dict) -> dict:
+    """The uniforms of a batch of `material` for its program's `defines` (texture units,
+    mirrored wraps, the normal map's scale, the occlusion's strength, the cutoff). Pure."""
+    def mirror(smp):
+        return (float(smp.wrap_s == mt.MIRRORED_REPEAT), float(smp.wrap_t == mt.MIRRORED_REPEAT))
+
+    values = {}
+    if material is None:
+        return values
+    if "TEXTURED" in defines:
+        values.update({"u_base_color": UNIT_BASE, "u_mirror": mirror(material.sampler)})
+    if "NORMAL_MAP" in defines:
+        slot = material.normal_map
+        values.update({"u_normal_map": UNIT_NORMAL, "u_normal_mirror": mirror(slot.sampler),
+                       "u_normal_scale": float(slot.factor)})
+    if "OCCLUSION_MAP" in defines:
+        slot = material.occlusion
+        values.update({"u_occlusion_map": UNIT_OCCLUSION, "u_occlusion_mirror": mirror(slot.sampler),
+                       "u_occlusion_strength": float(slot.factor)})
+    if material.cutoff is not None:
+        values["u_alpha_cutoff"] = float(material.cutoff)
+    return values
+
+
 def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, diffuse: bool, ortho: bool,
         cull: bool = False, peel=None) -> None:
-    """Clear (background: depth 0, normal 0) and draw the scene into `fbo`: each batch with
-    its program, texture and cut-out; with `cull`, back faces of single-sided materials are
-    culled. `peel` = (layer 1's resolved depth texture, relative epsilon) draws the second
-    depth layer instead, with the batches' peel programs and no culling (a back face behind
-    layer 1 is what it looks for): attachment 1 gets the depth, negated on back faces, 2 the
-    normal with the facing in w, and 0 a colour nobody reads."""
+    """Clear (background: colour 0, depth 0, normal 0) and draw the scene into `fbo`: each
+    batch with its program, textures and cut-out; with `cull`, back faces of single-sided
+    materials are culled. `peel` = (layer 1's resolved depth texture, relative epsilon) draws
+    the second depth layer instead, with the batches' peel programs and no culling (a back
+    face behind layer 1 is what it looks for): attachment 1 gets the depth, negated on back
+    faces, 2 the normal with the facing in w, and 0 a colour nobody reads."""
     import moderngl
 
     ctx = lib.ctx
@@ -213,9 +306,9 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
     ctx.cull_face = "back"
     vaos = geometry.peel_vaos(lib) if peel is not None else [vao for _, vao, _, _ in geometry.draws]
     if peel is not None:
-        peel[0].use(location=1)  # unit 0: the base colour texture
-    for (material, _, _, texture), vao in zip(geometry.draws, vaos):
-        spec = spec_for(material, peel=peel is not None)
+        peel[0].use(location=UNIT_PEEL)
+    for (material, _, _, textures), vao in zip(geometry.draws, vaos):
+        spec = geometry.spec(material, peel=peel is not None)
         values = {
             "u_model_view": tuple(np.asarray(model_view, dtype="f4").T.flatten()),
             "u_projection": tuple(np.asarray(projection, dtype="f4").T.flatten()),
@@ -223,14 +316,11 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
             "u_ortho": 1.0 if ortho else 0.0,
         }
         if peel is not None:
-            values.update({"u_peel_depth": 1, "u_peel_epsilon": float(peel[1])})
-        if texture is not None:
-            smp = material.sampler
-            values["u_mirror"] = (float(smp.wrap_s == mt.MIRRORED_REPEAT), float(smp.wrap_t == mt.MIRRORED_REPEAT))
-            values["u_base_color"] = 0
-            texture.use(0)
-        if material is not None and material.cutoff is not None:
-            values["u_alpha_cutoff"] = float(material.cutoff)
+            values.update({"u_peel_depth": UNIT_PEEL, "u_peel_epsilon": float(peel[1])})
+        values.update(material_uniforms(material, dict(spec.defines)))
+        for unit, texture in textures.items():
+            if unit == UNIT_BASE or peel is None:
+                texture.use(unit)
         lib.set_uniforms(spec, values)
         if cull and peel is None and material is not None and not material.double_sided:
             ctx.enable(moderngl.CULL_FACE)

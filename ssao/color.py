@@ -1,0 +1,100 @@
+"""Colour spaces and the background. Scene3D shades in linear light: base colour textures are
+sRGB-decoded once, by the GL sampler (an SRGB8_ALPHA8 texture), and the picture written to an
+8- or 16-bit file is sRGB-encoded once, here (encode_srgb). Float files (EXR) stay linear.
+
+A background is opaque (a colour, given in sRGB as CSS gives it) or transparent: then the
+picture carries the coverage of the resolved MSAA samples as alpha, premultiplied in EXR and
+straight (un-premultiplied, as PNG and TIFF store it) in the display formats."""
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import UserError
+
+TRANSPARENT = "transparent"
+
+
+def srgb_to_linear(c):
+    """The sRGB transfer function's inverse (IEC 61966-2-1), on values in [0, 1]."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def encode_srgb(linear: np.ndarray) -> np.ndarray:
+    """Linear [0, 1] values to sRGB-encoded ones (IEC 61966-2-1), float32; out-of-range values
+    are clipped first (NaN becomes 0)."""
+    x = np.nan_to_num(np.asarray(linear, dtype=np.float32), nan=0.0)
+    np.clip(x, 0.0, 1.0, out=x)
+    low = x <= np.float32(0.0031308)
+    out = np.power(x, np.float32(1.0 / 2.4), dtype=np.float32)
+    out *= np.float32(1.055)
+    out -= np.float32(0.055)
+    out[low] = x[low] * np.float32(12.92)
+    return out
+
+
+@dataclass(frozen=True)
+class Background:
+    """A parsed --background: `rgb` linear (0 for transparent), `transparent`."""
+
+    rgb: tuple[float, float, float]
+    transparent: bool
+
+    @property
+    def premultiplied(self) -> tuple[float, float, float, float]:
+        """Linear premultiplied RGBA: what the composite adds where the coverage is short of 1."""
+        return (*self.rgb, 0.0 if self.transparent else 1.0)
+
+
+def _names() -> dict[str, str]:
+    from PIL import ImageColor
+
+    return ImageColor.colormap
+
+
+def parse_background(text) -> Background:
+    """`#rrggbb` (or `#rgb`), a CSS colour name (`white`, `steelblue`...; case ignored), or
+    `transparent`. Raises UserError with one line naming the forms."""
+    forms = "#rrggbb, a CSS colour name such as white or black, or transparent"
+    if not isinstance(text, str):
+        raise UserError(f"background must be {forms}, got {text!r}")
+    t = text.strip().lower()
+    if t == TRANSPARENT:
+        return Background((0.0, 0.0, 0.0), True)
+    rgb = None
+    if t.startswith("#"):
+        digits = t[1:]
+        if len(digits) == 3:
+            digits = "".join(d + d for d in digits)
+        if len(digits) == 6 and all(d in "0123456789abcdef" for d in digits):
+            rgb = tuple(int(digits[k:k + 2], 16) for k in (0, 2, 4))
+    elif t in _names():
+        from PIL import ImageColor
+
+        rgb = ImageColor.getrgb(t)[:3]
+    if rgb is None:
+        close = difflib.get_close_matches(t, list(_names()) + [TRANSPARENT], n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close and not t.startswith("#") else ""
+        raise UserError(f"background must be {forms}, got {text!r}{hint}")
+    lin = srgb_to_linear(np.array(rgb) / 255.0)
+    return Background(tuple(float(v) for v in lin), False)
+
+
+def display_pixels(rgb: np.ndarray, alpha: np.ndarray | None, *, linear_file: bool) -> np.ndarray:
+    """The picture as a file stores it, from the composite's linear `rgb` (premultiplied by
+    the coverage `alpha`; None: opaque). Float files: linear, RGBA premultiplied (OpenEXR's
+    convention). 8/16-bit files: sRGB-encoded, RGBA with straight alpha (PNG's), so a viewer's
+    `over` gives the edge its colour at its coverage, without a dark fringe."""
+    if linear_file:
+        if alpha is None:
+            return rgb
+        return np.concatenate([rgb, alpha[..., None]], axis=2).astype(np.float32)
+    if alpha is None:
+        return encode_srgb(rgb)
+    a = alpha[..., None].astype(np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        straight = np.where(a > 0.0, rgb / np.maximum(a, np.float32(1e-30)), np.float32(0.0))
+    return np.concatenate([encode_srgb(straight), np.clip(a, 0.0, 1.0)], axis=2)
