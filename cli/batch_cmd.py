@@ -159,6 +159,10 @@ def run(args) -> int:
         return 0
     if not args.out:
         raise UserError("ssao batch needs --out DIR")
+    if getattr(args, "background", None) is not None:  # the whole batch's: refused before any job
+        from ssao.color import parse_background
+
+        parse_background(args.background)
     for flag, value, lo in (("--workers", args.workers, 1), ("--retries", args.retries, 0),
                             ("--turntable", args.turntable, 1), ("--scene-cache", args.scene_cache, 1)):
         if value is not None and value < lo:

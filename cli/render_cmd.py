@@ -102,7 +102,7 @@ def render_plan(renderer, plan: RenderPlan, scene, camera):
     from ssao.outputs import aov, main_image
 
     frame = renderer.render(scene, camera, plan.settings, bent_normals="bent_normal" in plan.aovs,
-                            baked_ao="baked_ao" in plan.aovs)
+                            baked_ao_out="baked_ao" in plan.aovs)
     return frame, [(plan.output, main_image(frame, plan.settings, plan.output))] + [
         (p, aov(frame, k, p, plan.settings)) for k, p in plan.aovs.items()]
 

@@ -71,7 +71,7 @@ def aov(frame, kind: str, path: str, settings=None) -> np.ndarray:
         return frame.ao
     if kind == "baked_ao":
         if frame.baked_ao is None:
-            raise ValueError("the frame was rendered without baked_ao=True")
+            raise ValueError("the frame was rendered without baked_ao_out=True")
         return frame.baked_ao
     if kind == "color":
         return picture(frame, frame.scene_color, settings, path)

@@ -46,7 +46,7 @@ class Frame:
     # premultiplied.
     alpha: np.ndarray | None = None
     # (H, W) float32 the materials' occlusion textures' contribution (1 = none, and on the
-    # background), on request (render(baked_ao=True)).
+    # background), on request (render(baked_ao_out=True)).
     baked_ao: np.ndarray | None = None
     timings: dict = field(default_factory=dict)  # pass name -> GPU ms
     camera: Camera | None = None
@@ -257,14 +257,15 @@ class Renderer:
 
     # --- rendering ----------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,
-               *, read_back: bool = True, bent_normals: bool = False, baked_ao: bool = False,
+               *, read_back: bool = True, bent_normals: bool = False, baked_ao_out: bool = False,
                mapped_ao_normals: bool = False, **overrides) -> Frame:
         """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
         keyword overrides use the flat setting names (`quality="high"`, `directions=8`).
-        `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal, `baked_ao`
-        Frame.baked_ao. `mapped_ao_normals` gives the AO the colour's shading normals (vertex
-        normals bent by the normal maps) instead of the triangles' own: a measurement's
-        variant (QUALITY.md, normal maps and the AO), not the method."""
+        `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal, `baked_ao_out`
+        Frame.baked_ao (the setting `baked_ao` says whether occlusion textures are drawn).
+        `mapped_ao_normals` gives the AO the colour's shading normals (vertex normals bent by
+        the normal maps) instead of the triangles' own: a measurement's variant (QUALITY.md,
+        normal maps and the AO), not the method."""
         self.make_current()
         settings = settings or RenderSettings()
         if overrides:
@@ -279,8 +280,8 @@ class Renderer:
         view_cam = camera if (w, h) == settings.size else widened(camera, settings.height, h)
         ao_s = settings.ao
         layers = ao_s.depth_layers
-        t = self._ensure_targets((w, h), samples, layers, baked_ao)
-        shading = scene3d_pass.Shading(settings.normal_maps, settings.baked_ao, baked_ao, mapped_ao_normals)
+        t = self._ensure_targets((w, h), samples, layers, baked_ao_out)
+        shading = scene3d_pass.Shading(settings.normal_maps, settings.baked_ao, baked_ao_out, mapped_ao_normals)
         geometry = self._ensure_mesh(scene, camera.view, shading)
         radius = constants.ao_radius(ao_s, scene.diagonal)
         timings: dict = {}
@@ -292,7 +293,7 @@ class Renderer:
         if samples > 1:
             self._timed("resolve", timings, lambda: resolve_pass.run(
                 lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"],
-                baked=(t["fbo_baked_ms"], t["fbo_baked"]) if baked_ao else None))
+                baked=(t["fbo_baked_ms"], t["fbo_baked"]) if baked_ao_out else None))
         if layers > 1:
             self._timed("peel", timings, lambda: scene3d_pass.run(
                 lib, t["fbo_peel"], geometry, camera.view, proj, diffuse=False, ortho=camera.is_ortho,

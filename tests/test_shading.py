@@ -299,3 +299,61 @@ def test_obj_normals_are_read_and_stl_is_flat(tmp_path):
     bare = tmp_path / "bare.obj"
     bare.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     assert load_scene(bare).normals is None  # flat: trimesh is not asked to make some up
+
+
+# --- the model's own AO: occlusionTexture ---------------------------------------------------
+
+def occluded_quad(tmp_path, strength=0.6):
+    """A camera-facing quad over a floor, its occlusionTexture on TEXCOORD_1: 2 texels, R 51
+    (0.2, linear) on the left, 255 on the right. TEXCOORD_1 is TEXCOORD_0 mirrored, so the
+    quad's left half reads the right texel: the baked AO darkens its right half."""
+    doc = Doc()
+    tex = doc.texture(np.array([[[51, 51, 51, 255], [255, 255, 255, 255]]], np.uint8), magFilter=9728, minFilter=9728)
+    mat = doc.material(occlusionTexture={"index": tex, "texCoord": 1, "strength": strength},
+                       pbrMetallicRoughness={"baseColorFactor": [0.8, 0.8, 0.8, 1.0]})
+    m = quad(doc, -5.0, material=mat)
+    prim = doc.json["meshes"][m]["primitives"][0]
+    prim["attributes"]["TEXCOORD_1"] = doc.accessor(np.array([[1, 1], [0, 1], [0, 0], [1, 0]], np.float32))
+    doc.node(mesh=m)
+    floor = np.array([[-4, -1.5, -3], [4, -1.5, -3], [4, -1.5, -9], [-4, -1.5, -9]], np.float32)
+    doc.node(mesh=doc.mesh([{"attributes": {"POSITION": doc.accessor(floor)},
+                             "indices": doc.accessor(np.array([0, 1, 2, 0, 2, 3], np.uint16))}]))
+    doc.camera()
+    return doc.write(tmp_path / "occ.glb")
+
+
+def test_occlusion_texture_multiplies_the_colour_with_its_strength_and_texcoord(renderer, tmp_path):
+    path = occluded_quad(tmp_path)
+    f = render_file(renderer, path, (64, 48), technique="none", baked_ao_out=True)
+    left, right = pixel(-0.7, 0.3, -5), pixel(0.7, 0.3, -5)
+    base = 0.8 * SHADE_FRONT
+    assert f.scene_color[left][0] == pytest.approx(base, abs=2e-3)
+    assert f.scene_color[right][0] == pytest.approx(base * (1 + 0.6 * (0.2 - 1)), abs=2e-3)  # glTF: 1 + s (R - 1)
+    assert f.baked_ao[left] == pytest.approx(1.0, abs=1e-6) and f.baked_ao[right] == pytest.approx(0.52, abs=2 / 255)
+    assert f.baked_ao[0, 0] == 1.0  # the background
+    off = render_file(renderer, path, (64, 48), technique="none", baked_ao=False)
+    assert off.scene_color[right][0] == pytest.approx(base, abs=2e-3)
+
+
+def test_baked_ao_flags_and_the_screen_space_ao_out(tmp_path):
+    """The composite is the colour x the baked AO x the screen-space AO; --ao-out is the
+    screen-space AO alone, the same with --no-baked-ao; --baked-ao-out the texture's part."""
+    from conftest import run_cli
+    from ssao import images
+
+    path = occluded_quad(tmp_path)
+    common = ("--size", "64x48", "--msaa", "4")
+    r = run_cli("render", path, *common, "-o", tmp_path / "c.exr", "--ao-out", tmp_path / "a.exr",
+                "--baked-ao-out", tmp_path / "b.exr")
+    assert r.returncode == 0, r.stderr
+    r = run_cli("render", path, *common, "--no-baked-ao", "-o", tmp_path / "c0.exr", "--ao-out", tmp_path / "a0.exr")
+    assert r.returncode == 0, r.stderr
+    c, a, b = (images.read_image(tmp_path / n) for n in ("c.exr", "a.exr", "b.exr"))
+    c0, a0 = images.read_image(tmp_path / "c0.exr"), images.read_image(tmp_path / "a0.exr")
+    assert np.array_equal(a, a0)
+    assert a.min() < 0.9  # the floor's contact
+    inside = b[..., 0] < 1.0
+    assert inside.sum() > 100 and b.min() == pytest.approx(0.52, abs=2 / 255)
+    np.testing.assert_allclose(c, c0 * b, atol=2e-3)
+    assert run_cli("render", path, *common, "--baked-ao-out", tmp_path / "b.png", "-o", tmp_path / "c.png").returncode == 0
+    assert images.read_image(tmp_path / "b.png").shape == (48, 64, 1)
