@@ -357,3 +357,21 @@ def test_baked_ao_flags_and_the_screen_space_ao_out(tmp_path):
     np.testing.assert_allclose(c, c0 * b, atol=2e-3)
     assert run_cli("render", path, *common, "--baked-ao-out", tmp_path / "b.png", "-o", tmp_path / "c.png").returncode == 0
     assert images.read_image(tmp_path / "b.png").shape == (48, 64, 1)
+
+
+def test_info_says_what_is_read_and_what_is_ignored(cli):
+    import json
+    from pathlib import Path
+
+    here = Path(__file__).parent / "fixtures" / "shading"
+    rc, out, _ = cli("info", here / "occlusion.glb", "--json")
+    info = json.loads(out)
+    assert rc == 0 and info["normals"].startswith("the file's vertex normals on 3 of 3")
+    assert all(m["occlusion_texture"] == {"size": [128, 128], "factor": 0.75} for m in info["materials"])
+    assert "baked AO" in info["colour"] and {t["use"] for t in info["textures"]} == {"base colour", "occlusion"}
+    assert [e["what"] for e in info["ignored"]] == ["metallic_roughness"]
+    rc, out, _ = cli("info", here / "normal-tangent.glb")
+    assert "normal map, scale 1 (off with --no-normal-maps)" in out and "(normal, linear)" in out
+    assert "ignored     1" in out and "metallicRoughness" in out
+    rc, out, _ = cli("info", "spheres")
+    assert "normals     the file's vertex normals" in out
