@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ssao import images
+from ssao.outputs import main_image
 from ssao.pipeline import Renderer, scene_camera
 from ssao.scene import load_scene
 from ssao.settings import RenderSettings, whitepaper_settings
@@ -13,7 +14,7 @@ def main() -> None:
     with Renderer() as r:
         scene, cam = scene_camera(load_scene("nave"))
         s = RenderSettings(width=400, height=300)
-        images.write_image("docs/images/nave.png", r.render(scene, cam, s).color)
+        images.write_image("docs/images/nave.png", main_image(r.render(scene, cam, s), s))  # sRGB, as render writes it
         tiles = []
         wp = whitepaper_settings(width=400, height=300)  # the whitepaper's engines on its settings
         for label, kw in [("low", dict(quality="low")), ("normal", dict(quality="normal")),
