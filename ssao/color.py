@@ -23,17 +23,36 @@ def srgb_to_linear(c):
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
+def _encode_exact(x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    return np.where(x <= 0.0031308, x * 12.92, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+
+
+# encode_srgb looks values up by their float32 bits less the 12 lowest: the buckets are 2^-11
+# of a value wide, so the table's midpoints are within 1e-4 of the encoded value (the RGBA16F
+# colour they come from has 2^-11 of its own). np.power on a 1600x1200 picture took twice as long.
+_DROP = 12
+_TABLE: np.ndarray | None = None
+
+
+def _table() -> np.ndarray:
+    global _TABLE
+    if _TABLE is None:
+        top = int(np.float32(1.0).view(np.uint32)) >> _DROP
+        mid = ((np.arange(top + 1, dtype=np.uint32) << _DROP) | (1 << (_DROP - 1))).view(np.float32)
+        mid[-1] = 1.0
+        _TABLE = _encode_exact(np.minimum(mid, np.float32(1.0))).astype(np.float32)
+        _TABLE[0] = 0.0
+    return _TABLE
+
+
 def encode_srgb(linear: np.ndarray) -> np.ndarray:
-    """Linear [0, 1] values to sRGB-encoded ones (IEC 61966-2-1), float32; out-of-range values
-    are clipped first (NaN becomes 0)."""
+    """Linear [0, 1] values to sRGB-encoded ones (IEC 61966-2-1), float32, within 1e-4;
+    out-of-range values are clipped first (NaN becomes 0)."""
     x = np.nan_to_num(np.asarray(linear, dtype=np.float32), nan=0.0)
     np.clip(x, 0.0, 1.0, out=x)
-    low = x <= np.float32(0.0031308)
-    out = np.power(x, np.float32(1.0 / 2.4), dtype=np.float32)
-    out *= np.float32(1.055)
-    out -= np.float32(0.055)
-    out[low] = x[low] * np.float32(12.92)
-    return out
+    x += np.float32(0.0)  # -0.0 to +0.0: its sign bit would index past the table
+    return _table()[x.view(np.uint32) >> _DROP]
 
 
 @dataclass(frozen=True)
