@@ -33,13 +33,23 @@ def uv_sphere(segments=32, rings=16, radius=SPHERE_R, z=SPHERE_Z):
     return pos.astype(np.float32), n.astype(np.float32), np.array(idx, np.uint32)
 
 
-def sphere_file(tmp_path, normals: bool, name="sphere.glb"):
+def add_floor(doc: Doc, y: float, near: float, far: float, half: float = 4.0) -> None:
+    """A floor quad at height y from z = near to z = far, facing up, without a material."""
+    floor = np.array([[-half, y, near], [half, y, near], [half, y, far], [-half, y, far]], np.float32)
+    doc.node(mesh=doc.mesh([{"attributes": {"POSITION": doc.accessor(floor)},
+                             "indices": doc.accessor(np.array([0, 1, 2, 0, 2, 3], np.uint16))}]))
+
+
+def sphere_file(tmp_path, normals: bool, name="sphere.glb", floor: bool = False):
+    """The UV sphere, with or without NORMAL; with `floor`, a floor it touches."""
     doc = Doc()
     pos, nrm, tri = uv_sphere()
     attrs = {"POSITION": doc.accessor(pos)}
     if normals:
         attrs["NORMAL"] = doc.accessor(nrm)
     doc.node(mesh=doc.mesh([{"attributes": attrs, "indices": doc.accessor(tri.reshape(-1))}]))
+    if floor:
+        add_floor(doc, -SPHERE_R, -1.0, -9.0)
     doc.camera()
     return doc.write(tmp_path / name)
 
@@ -105,17 +115,7 @@ def test_vertex_normals_leave_the_normal_buffer_and_the_ao_bit_for_bit(renderer,
     do not (a floor under it gives the AO something to do)."""
     outs = []
     for normals in (True, False):
-        doc = Doc()
-        pos, nrm, tri = uv_sphere()
-        attrs = {"POSITION": doc.accessor(pos)}
-        if normals:
-            attrs["NORMAL"] = doc.accessor(nrm)
-        doc.node(mesh=doc.mesh([{"attributes": attrs, "indices": doc.accessor(tri.reshape(-1))}]))
-        floor = np.array([[-4, -1.2, -1], [4, -1.2, -1], [4, -1.2, -9], [-4, -1.2, -9]], np.float32)
-        doc.node(mesh=doc.mesh([{"attributes": {"POSITION": doc.accessor(floor)},
-                                 "indices": doc.accessor(np.array([0, 1, 2, 0, 2, 3], np.uint16))}]))
-        doc.camera()
-        path = doc.write(tmp_path / f"s{normals}.glb")
+        path = sphere_file(tmp_path, normals, f"s{normals}.glb", floor=True)
         outs.append([render_file(renderer, path, (96, 72), msaa=m) for m in ("1", "4")])
     for a, b in zip(*outs):
         assert np.array_equal(a.normal, b.normal) and np.array_equal(a.depth, b.depth)
@@ -315,9 +315,7 @@ def occluded_quad(tmp_path, strength=0.6):
     prim = doc.json["meshes"][m]["primitives"][0]
     prim["attributes"]["TEXCOORD_1"] = doc.accessor(np.array([[1, 1], [0, 1], [0, 0], [1, 0]], np.float32))
     doc.node(mesh=m)
-    floor = np.array([[-4, -1.5, -3], [4, -1.5, -3], [4, -1.5, -9], [-4, -1.5, -9]], np.float32)
-    doc.node(mesh=doc.mesh([{"attributes": {"POSITION": doc.accessor(floor)},
-                             "indices": doc.accessor(np.array([0, 1, 2, 0, 2, 3], np.uint16))}]))
+    add_floor(doc, -1.5, -3.0, -9.0)
     doc.camera()
     return doc.write(tmp_path / "occ.glb")
 
