@@ -24,7 +24,8 @@ def _material(m: mt.Material) -> dict:
     if m.unlit:
         does += "; unlit (KHR_materials_unlit: its base colour, unshaded)"
     if m.normal_map is not None:
-        does += f"; normal map, scale {m.normal_map.factor:g} (off with --no-normal-maps)"
+        does += ("; its normal map unused (unlit)" if m.unlit else
+                 f"; normal map, scale {m.normal_map.factor:g} (off with --no-normal-maps)")
     if m.occlusion is not None:
         does += f"; baked AO, strength {m.occlusion.factor:g} (off with --no-baked-ao)"
     slot = (lambda t: {"size": list(t.texture.size), "factor": t.factor} if t is not None else None)

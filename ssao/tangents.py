@@ -91,6 +91,7 @@ def mikktspace(positions: np.ndarray, normals: np.ndarray, uv: np.ndarray,
     w[nv:] = -1.0
     source = np.concatenate([np.arange(nv), both])
     tangents = np.zeros((total, 4), np.float32)
-    tangents[:, :3] = _normalize(acc)
+    with np.errstate(all="ignore"):  # huge coordinates: non-finite sums get no direction
+        tangents[:, :3] = _normalize(np.where(np.isfinite(acc), acc, 0.0))
     tangents[:, 3] = w
     return tangents, group.reshape(-1, 3).astype(np.uint32), source

@@ -22,7 +22,11 @@ them they use every layout the loader and its validator must handle:
 * ``instanced.glb``  EXT_mesh_gpu_instancing with normalized-short rotations, KHR_mesh_quantization
                      short positions;
 * ``textured.glb``   a PNG base colour texture (alphaMode MASK, a sampler, KHR_texture_transform),
-                     COLOR_0 as normalized bytes, a sparse accessor.
+                     COLOR_0 as normalized bytes, a sparse accessor;
+* ``normal_mapped.glb`` a curved patch with NORMAL, a normalTexture (scale) and an
+                     occlusionTexture (strength, texCoord 1 as normalized shorts): one primitive
+                     without TANGENT (MikkTSpace's computed), one with it as normalized shorts,
+                     the second material unlit.
 
 Output is deterministic (byte-identical from run to run).
 """
@@ -345,8 +349,54 @@ def write_textured(out: Path):
     g.write(out / "textured.glb")
 
 
+def write_normal_mapped(out: Path):
+    import io
+
+    from PIL import Image
+
+    g = _Glb()
+
+    def png(rgba) -> int:
+        buf = io.BytesIO()
+        Image.fromarray(np.asarray(rgba, np.uint8)).save(buf, format="PNG")
+        g.doc.setdefault("images", []).append({"bufferView": g.view(buf.getvalue()), "mimeType": "image/png"})
+        g.doc.setdefault("textures", []).append({"source": len(g.doc["images"]) - 1})
+        return len(g.doc["textures"]) - 1
+
+    # a 3 x 3 patch bent into a cylinder's quarter, smooth normals, uvs with the right half mirrored
+    a, y = np.meshgrid(np.linspace(0.0, math.pi / 2, 3), np.float32([0.0, 0.5, 1.0]))
+    pos = np.stack([np.cos(a), y, np.sin(a)], -1).reshape(-1, 3).astype("<f4")
+    nrm = np.stack([np.cos(a), np.zeros_like(a), np.sin(a)], -1).reshape(-1, 3).astype("<f4")
+    u = np.array([0.0, 1.0, 0.0])[np.tile(np.arange(3), 3)]
+    uv = np.stack([u, y.reshape(-1)], -1).astype("<f4")
+    uv1 = np.rint(np.stack([np.tile([0, 0.5, 1.0], 3), y.reshape(-1)], -1) * 65535).astype("<u2")
+    idx = np.array([[0, 3, 1], [1, 3, 4], [1, 4, 2], [2, 4, 5], [3, 6, 4], [4, 6, 7], [4, 7, 5], [5, 7, 8]], "<u1")
+    tan = np.rint(np.tile([0.0, 1.0, 0.0, -1.0], (9, 1)) * 32767).astype("<i2")
+    acc = {"POSITION": g.accessor(pos, 5126, "VEC3", min=pos.min(0).tolist(), max=pos.max(0).tolist()),
+           "NORMAL": g.accessor(nrm, 5126, "VEC3"), "TEXCOORD_0": g.accessor(uv, 5126, "VEC2"),
+           "TEXCOORD_1": g.accessor(uv1, 5123, "VEC2", normalized=True)}
+    tangents = g.accessor(tan, 5122, "VEC4", normalized=True)
+    first, second = g.accessor(idx[:4].reshape(-1), 5121, "SCALAR"), g.accessor(idx[4:].reshape(-1), 5121, "SCALAR")
+    bumps = np.full((2, 2, 4), 255, np.uint8)
+    bumps[..., :3] = [[[200, 128, 220], [128, 200, 220]], [[56, 128, 220], [128, 56, 220]]]
+    occ = np.full((2, 2, 4), 255, np.uint8)
+    occ[0, 0, :3] = 40
+    g.doc["materials"] = [
+        {"normalTexture": {"index": png(bumps), "scale": 0.8},
+         "occlusionTexture": {"index": png(occ), "texCoord": 1, "strength": 0.5}},
+        {"pbrMetallicRoughness": {"baseColorFactor": [0.9, 0.4, 0.2, 1.0]}, "normalTexture": {"index": 0},
+         "extensions": {"KHR_materials_unlit": {}}}]
+    g.doc["meshes"] = [{"name": "patch", "primitives": [
+        {"attributes": acc, "indices": first, "material": 0},
+        {"attributes": {**acc, "TANGENT": tangents}, "indices": second, "material": 1}]}]
+    _scene(g, [{"name": "patch", "mesh": 0}])
+    g.doc["extensionsUsed"] = ["KHR_materials_unlit", "KHR_mesh_quantization"]
+    g.doc["extensionsRequired"] = ["KHR_mesh_quantization"]
+    g.write(out / "normal_mapped.glb")
+
+
 SEEDS = ("cube.glb", "tree.glb", "ortho.glb", "split.gltf", "embedded.gltf", "layouts.gltf", "meshopt.glb",
-         "draco.glb", "instanced.glb", "textured.glb")
+         "draco.glb", "instanced.glb", "textured.glb", "normal_mapped.glb")
 
 
 def main(argv=None) -> int:
@@ -354,7 +404,7 @@ def main(argv=None) -> int:
     out = Path(argv[0]) if argv else _HERE
     out.mkdir(parents=True, exist_ok=True)
     for write in (write_cube, write_tree, write_ortho, write_split, write_embedded, write_layouts, write_meshopt,
-                  write_draco, write_instanced, write_textured):
+                  write_draco, write_instanced, write_textured, write_normal_mapped):
         write(out)
     for name in SEEDS + ("split.bin",):
         print(f"{out / name}  {(out / name).stat().st_size} bytes")
