@@ -114,6 +114,9 @@ def run(args) -> int:
 
     job = plan(args)
     scene, camera = place_camera(job, load_scene(job.scene_path, **scene_load_kwargs(args)))
+    note = baked_ao_note(job, scene)
+    if note:
+        print(f"warning: {note}", file=sys.stderr)
     with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as renderer:
         frame, items = render_plan(renderer, job, scene, camera)
     # All outputs land together or not at all.
@@ -130,6 +133,17 @@ def run(args) -> int:
             print_timings(frame.timings)
         print(job.output)
     return 0
+
+
+def baked_ao_note(plan: RenderPlan, scene) -> str | None:
+    """Why --baked-ao-out will be 1 everywhere, if it will (no occlusion texture, or --no-baked-ao)."""
+    if "baked_ao" not in plan.aovs:
+        return None
+    if not plan.settings.baked_ao:
+        return "--baked-ao-out with --no-baked-ao: the occlusion textures are off, the image is 1 everywhere"
+    if not any(m.occlusion is not None for m in scene.materials):
+        return f"{plan.scene_path.name} has no occlusion texture: --baked-ao-out is 1 everywhere"
+    return None
 
 
 def check_bent_normals(settings) -> None:

@@ -373,3 +373,14 @@ def test_info_says_what_is_read_and_what_is_ignored(cli):
     assert "ignored     1" in out and "metallicRoughness" in out
     rc, out, _ = cli("info", "spheres")
     assert "normals     the file's vertex normals" in out
+
+
+def test_baked_ao_out_says_when_it_is_all_ones(tmp_path):
+    from conftest import run_cli
+
+    r = run_cli("render", "spheres", "--size", "32x24", "-o", tmp_path / "a.png", "--baked-ao-out", tmp_path / "b.png")
+    assert r.returncode == 0 and r.stderr.strip() == ("warning: spheres.glb has no occlusion texture: "
+                                                      "--baked-ao-out is 1 everywhere")
+    r = run_cli("render", occluded_quad(tmp_path), "--size", "32x24", "-o", tmp_path / "a.png", "--baked-ao-out",
+                tmp_path / "b.png")
+    assert r.returncode == 0 and r.stderr == ""
