@@ -160,7 +160,8 @@ void main() {
 }
 """
 # The view's pixel q (top row first) samples texel q of the image uploaded top row first:
-# 1:1 with NEAREST it is the texel itself; a preview is upscaled with LINEAR.
+# 1:1 with NEAREST it is the texel itself; a preview is upscaled with LINEAR. An RGBA picture
+# (--background transparent: straight alpha) is shown over a grey checker; RGB ones have alpha 1.
 _BLIT_FS = """#version 450 core
 uniform sampler2D u_image;
 uniform vec2 u_origin;   // the view's bottom-left corner in window pixels
@@ -168,7 +169,9 @@ uniform vec2 u_size;     // the view's size in window pixels
 layout(location = 0) out vec4 o_color;
 void main() {
     vec2 q = gl_FragCoord.xy - u_origin;
-    o_color = vec4(texture(u_image, vec2(q.x, u_size.y - q.y) / u_size).rgb, 1.0);
+    vec4 c = texture(u_image, vec2(q.x, u_size.y - q.y) / u_size);
+    vec3 checker = vec3(mod(floor(q.x / 8.0) + floor(q.y / 8.0), 2.0) > 0.5 ? 0.6 : 0.4);
+    o_color = vec4(c.rgb * c.a + checker * (1.0 - c.a), 1.0);
 }
 """
 

@@ -170,12 +170,17 @@ def test_view_takes_the_background(xdisplay, tmp_path):
     a bad colour is one error line and exit 2."""
     from test_view import View
 
-    shot = tmp_path / "shot.png"
-    v = View(xdisplay, "spheres", *SIZE, "--background", "transparent", "--exit-after", 5, "--screenshot", shot)
+    shot, window = tmp_path / "shot.png", tmp_path / "window.png"
+    v = View(xdisplay, "spheres", *SIZE, "--background", "transparent", "--exit-after", 5, "--screenshot", shot,
+             "--window-screenshot", window)
     assert v.close() == 0, v.err
     ref = tmp_path / "ref.png"
     assert run_cli("render", "spheres", *SIZE, "--background", "transparent", "-o", ref).returncode == 0
     assert shot.read_bytes() == ref.read_bytes()
+    # the window shows the empty background as a grey checker (0.4 and 0.6), the scene as rendered
+    shown = np.rint(images.read_image(window)[:48, :64, :3] * 255)
+    empty = images.read_image(ref)[..., 3] == 0
+    assert set(np.unique(shown[empty])) == {102.0, 153.0}
     v = View(xdisplay, "spheres", *SIZE, "--background", "#12", "--exit-after", 5)
     assert v.close() == 2
     assert len(v.err) == 1 and v.err[0].startswith("error: background must be"), v.err
