@@ -11,18 +11,26 @@ from .options import add_render_options, add_scene_index_option, camera_controls
 SIZE_DEFAULT = "400x300"
 
 
+def builtin_summary() -> tuple[int, str]:
+    """(how many, their labels) of the built-in candidates, for the help: from the table itself."""
+    from ssao.compare import CANDIDATES
+
+    return len(CANDIDATES), ", ".join(label for _, label, _ in CANDIDATES)
+
+
 def register(sub) -> None:
+    count, labels = builtin_summary()
     p = sub.add_parser(
         "compare", help="measure each technique against the ray-traced ground truth",
-        description="Render HBAO low/normal/high, the ray-march engine, GTAO and the visibility bitmask at each "
-                    "quality (low/medium/high/ultra), and the ray-traced ground truth "
+        description=f"Render the {count} built-in candidates ({labels}) and the ray-traced ground truth "
                     "(`ssao reference`), all at the same size and camera. Writes DIR/sheet.png (labelled tiles "
                     "and error heatmaps), DIR/metrics.md and DIR/metrics.json: MAE, RMSE, PSNR, SSIM and "
                     "Pearson correlation over surface pixels, raw and after the best affine fit a*x+b of "
                     "candidate to truth, with each technique's AO time. Render flags apply to every candidate. "
                     "With several scenes (or --eval-set) each gets DIR/SCENE/, and DIR/summary.md, "
                     "DIR/summary.json and DIR/pareto.png compare the candidates across scenes (per scene, mean "
-                    "and worst). --candidate/--candidates replace the four built-in candidates. Truths are "
+                    "and worst). "
+                    f"--candidate/--candidates replace the {count} built-in candidates. Truths are "
                     "cached on disk ($SSAO_CACHE_DIR/references, default ~/.cache/ssao/references).")
     p.add_argument("scenes", nargs="*", metavar="SCENE",
                    help="bundled scene names, named views (`ssao models`) or scene files (default: nave)")
@@ -128,12 +136,20 @@ def run(args) -> int:
         from ssao.errors import UserError
 
         raise UserError(f"--splice: no such file: {args.splice}")
-    log = (lambda m: print(m, file=sys.stderr)) if not args.quiet else None
+    log = (lambda m: print(m, file=sys.stderr, flush=True)) if not args.quiet else None
     argv = _argv_after("compare") or names
     command = "ssao compare " + " ".join(shlex.quote(a) for a in argv)
+    renders = len(names) * len(cands) * (args.repeats + (1 if args.warmup else 0))
+    for n in names:  # a missing scene is bad input before anything is said or traced
+        views.scene_file(n)
+    if log:
+        each = (f"{1 + args.repeats} times (a warm-up, then {args.repeats} timed)" if args.warmup
+                else f"{args.repeats} time(s)")
+        log(f"compare: {len(cands)} candidates on {len(names)} view(s) at {settings.width}x{settings.height}, each "
+            f"rendered {each}: {renders} renders, after the truths")
     truths = evaluate.load_truths(names, settings, spp=args.spp, weighting=args.weighting, ref_seed=args.ref_seed,
                                   camera_controls=camera_controls(args), scene_index=args.scene_index, progress=not args.quiet,
-                                  use_cache=args.cache, log=log if multi else None)
+                                  use_cache=args.cache, log=log)
     written = []
 
     def on_scene(res):
@@ -143,9 +159,13 @@ def run(args) -> int:
         if not multi:
             on_scene.single = res
 
-    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r:
+    from ssao.progress import Progress
+
+    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r, \
+            Progress(len(names) * len(cands), "candidates rendered", unit="candidates",
+                     enabled=not args.quiet) as bar:
         summary = evaluate.run(truths, cands, settings, renderer=r, repeats=args.repeats, warmup=args.warmup,
-                               on_scene=on_scene, log=log if multi else None)
+                               on_scene=on_scene, progress=bar)
     summary.command = command
     for peer in peers:
         summary.extra_rows.update(peer)

@@ -15,6 +15,7 @@ uniform sampler2D u_ao;      // half-res RG: AO, its depth
 uniform sampler2D u_depth;
 uniform sampler2D u_normal;
 uniform float u_use_ao;
+uniform vec3 u_background;  // linear; where the coverage (the colour's alpha) is short of 1
 uniform ivec4 u_region;      // the full-res pixels to write (x, y, w, h; x and y even)
 layout(rgba32f, binding = 0) uniform writeonly image2D u_out;  // RGB colour x AO, A the AO
 
@@ -54,7 +55,8 @@ void shade(ivec2 c, ivec2 o, ivec2 hi, vec4 a, vec4 d, ivec2 q[4], vec3 nq[4], v
         ao = upsample_mean(a, mix(vec4(1e30), abs(d - z), greaterThan(d, vec4(0.0))), wb, w, z);
     }
     ao = mix(1.0, ao, u_use_ao);
-    imageStore(u_out, p, vec4(texelFetch(u_color, p, 0).rgb * ao, ao));
+    vec4 col = texelFetch(u_color, p, 0);  // premultiplied by the coverage
+    imageStore(u_out, p, vec4(col.rgb * ao + (1.0 - col.a) * u_background, ao));
 }
 
 void main() {

@@ -160,7 +160,8 @@ void main() {
 }
 """
 # The view's pixel q (top row first) samples texel q of the image uploaded top row first:
-# 1:1 with NEAREST it is the texel itself; a preview is upscaled with LINEAR.
+# 1:1 with NEAREST it is the texel itself; a preview is upscaled with LINEAR. An RGBA picture
+# (--background transparent: straight alpha) is shown over a grey checker; RGB ones have alpha 1.
 _BLIT_FS = """#version 450 core
 uniform sampler2D u_image;
 uniform vec2 u_origin;   // the view's bottom-left corner in window pixels
@@ -168,7 +169,9 @@ uniform vec2 u_size;     // the view's size in window pixels
 layout(location = 0) out vec4 o_color;
 void main() {
     vec2 q = gl_FragCoord.xy - u_origin;
-    o_color = vec4(texture(u_image, vec2(q.x, u_size.y - q.y) / u_size).rgb, 1.0);
+    vec4 c = texture(u_image, vec2(q.x, u_size.y - q.y) / u_size);
+    vec3 checker = vec3(mod(floor(q.x / 8.0) + floor(q.y / 8.0), 2.0) > 0.5 ? 0.6 : 0.4);
+    o_color = vec4(c.rgb * c.a + checker * (1.0 - c.a), 1.0);
 }
 """
 
@@ -255,6 +258,8 @@ class ViewApp:
         self.errors: dict = {}                    # "shader" / "render" / "input" -> text, shown in red
         self.warned: set[str] = set()
         self.frame = None                         # the last full frame (None after a preview)
+        self.last_full = None                     # (timings, frame number) of the last full frame, kept
+                                                  # through later previews: --timings prints it
         self.frame_key = None                     # what it was rendered from
         self.shown_key = None                     # what the displayed image was rendered from
         self.dirty = True
@@ -377,10 +382,10 @@ class ViewApp:
         print(text, flush=True)
 
     # --- rendering -----------------------------------------------------------------------
-    def render(self, settings, preview: bool, read_back: bool = False):
+    def render(self, settings, preview: bool):
         """Render, show and (full frames) keep the frame. Returns the frame or None. Only the
-        picture is read back unless `read_back` (or a debug view): the frame's images then
-        stay on the GPU (frame.color is None), and full_frame() renders again to save them."""
+        picture is read back (what the view shows and a screenshot saves) unless a debug view
+        asks for the frame's other images."""
         from .images import png_pixels
         from .outputs import main_image
 
@@ -390,12 +395,10 @@ class ViewApp:
         try:
             scene, camera = self.scene_and_camera()  # UserError: e.g. moved behind the camera
             with contextlib.redirect_stderr(captured):
-                if settings.debug_view or read_back:
-                    frame = self.renderer.render(scene, camera, settings)
-                    pixels = png_pixels(main_image(frame, settings))
-                else:  # the picture alone, read without the frame's other images (full_frame reads them)
-                    frame = self.renderer.render(scene, camera, settings, read_back=False)
-                    pixels = png_pixels(self.renderer.read_composite())
+                # The picture alone, without the frame's other images (a debug view reads them).
+                frame = self.renderer.render(scene, camera, settings,
+                                             read_back=True if settings.debug_view else "color")
+            pixels = png_pixels(main_image(frame, settings))
         except UserError as exc:
             self.failed_key = key
             self.fail(str(exc), "render")
@@ -426,6 +429,7 @@ class ViewApp:
             self._full_times = (self._full_times + [seconds])[-2:]
             self.full_seconds = min(self._full_times) if len(self._full_times) > 1 else 0.0
             self.frame, self.frame_key = frame, key
+            self.last_full = (dict(frame.timings), self.frames + 1)
             self.errors.pop("render", None)
         return frame
 
@@ -469,7 +473,7 @@ class ViewApp:
             return
         path = Path(path) if path else fresh_path(Path.cwd(), f"{self.stem}-view", ".png")
         try:
-            write_image(path, main_image(frame, self.settings))
+            write_image(path, main_image(frame, self.settings, path))
         except UserError as exc:
             self.fail(str(exc))
             return
@@ -493,9 +497,9 @@ class ViewApp:
     def full_frame(self):
         """The frame at full settings for the current camera, rendered now if the last one
         was a preview or is stale."""
-        if self.frame is not None and self.frame.color is not None and self.frame_key == self.key(self.settings):
+        if self.frame is not None and self.frame_key == self.key(self.settings):
             return self.frame
-        return self.render(self.settings, preview=False, read_back=True)
+        return self.render(self.settings, preview=False)
 
     # --- window and input ----------------------------------------------------------------
     def _open_window(self):
@@ -719,7 +723,9 @@ class ViewApp:
                 for k, what in KEYS_HELP:
                     imgui.bullet_text(f"{k}: {what}")
         imgui.end()
-        if below >= BELOW_VIEW_MIN:
+        if self.shown_key is None and self.errors:
+            self._draw_no_image(win_w, win_h)
+        elif below >= BELOW_VIEW_MIN:
             imgui.set_next_window_pos((0, self.view_size[1]))
             imgui.set_next_window_size((max(1, win_w - PANEL_WIDTH), below))
             imgui.begin("##below", None, flags | imgui.WindowFlags_.no_title_bar)
@@ -732,6 +738,35 @@ class ViewApp:
                 imgui.text(row)
             self._draw_messages()
             imgui.end()
+
+    def no_image_reason(self) -> str:
+        """Why the view has shown no image yet: the first line of the error that stopped it."""
+        text = self.errors.get("render") or self.errors.get("shader") or next(iter(self.errors.values()), "")
+        return (text.splitlines() or ["no frame rendered"])[0]
+
+    def _draw_no_image(self, win_w, win_h) -> None:
+        """No frame rendered yet (e.g. shaders broken from the start): the error, in red, in the
+        whole column left of the panel, where the image would be, with what to do and the keys;
+        the panel stays usable."""
+        imgui = self.imgui
+        flags = (imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_collapse
+                 | imgui.WindowFlags_.no_title_bar)
+        imgui.set_next_window_pos((0, 0))
+        imgui.set_next_window_size((max(1, win_w - PANEL_WIDTH), win_h))
+        imgui.begin("##no-image", None, flags)
+        imgui.push_style_color(imgui.Col_.text, (1.0, 0.35, 0.3, 1.0))
+        imgui.text_wrapped("no image: the first render failed")
+        for text in self.errors.values():
+            imgui.text_wrapped(text)
+        imgui.pop_style_color()
+        imgui.text_wrapped("Fix the shader (saved files are reloaded; R reloads them all) or change a "
+                           "setting in the panel.")
+        if self.status:
+            imgui.text_wrapped(self.status)
+        imgui.separator()
+        for k, what in KEYS_HELP:
+            imgui.text_wrapped(f"{k}: {what}")
+        imgui.end()
 
     def _draw_messages(self) -> None:
         imgui = self.imgui
@@ -850,10 +885,13 @@ class ViewApp:
         print(f"view: {self.frames} frames, {self.renders} renders ({self.previews} previews) in {elapsed:.2f} s: "
               f"{fps:.1f} fps", flush=True)
         print(f"camera: {self.controls.flags()}", flush=True)
-        if args.timings and self.frame is not None:
-            from ssao.cli.render_cmd import print_timings
-
-            print_timings(self.frame.timings)
+        if args.timings:
+            self._print_timings()
+        if self.shown_key is None:
+            # Nothing was ever shown (shaders broken from the start, a scene that cannot be
+            # drawn): the session failed, whatever the window showed meanwhile.
+            print(f"error: ssao view closed without rendering a frame: {self.no_image_reason()}", file=sys.stderr)
+            return 2
         if args.screenshot:
             frame = self.full_frame()
             if frame is None:
@@ -862,9 +900,25 @@ class ViewApp:
             from .images import write_image
             from .outputs import main_image
 
-            write_image(args.screenshot, main_image(frame, self.settings))
+            write_image(args.screenshot, main_image(frame, self.settings, args.screenshot))
             print(args.screenshot, flush=True)
         return 0
+
+    def _print_timings(self) -> None:
+        """--timings: the passes of the last full frame, whatever followed it (--spin previews),
+        or why there is none."""
+        from ssao.cli.render_cmd import print_timings
+
+        if self.last_full is None:
+            why = (f"every render failed: {self.no_image_reason()}" if self.renders == 0 else
+                   "every frame was a preview while the camera moved (--preview-fps 0 renders full frames)")
+            print(f"timings: no full frame was rendered: {why}", flush=True)
+            return
+        timings, number = self.last_full
+        w, h = self.settings.size
+        print(f"timings of the last full frame (frame {number} of {self.frames}, {w}x{h}):", flush=True)
+        print_timings(timings)
+        sys.stdout.flush()
 
     def _save_window(self, path, fb_w, fb_h) -> None:
         """The whole window (view and panel) as drawn, before the swap."""
