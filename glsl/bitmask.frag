@@ -11,13 +11,13 @@
 // Compile-time: NUM_DIRECTIONS (2 x slices, as gtao.frag), NUM_STEPS (per side), JITTER_TILE,
 // ORTHO, BENT_NORMALS, ADAPTIVE_THICKNESS (u_depth is then glsl/thickness.frag's depth, with
 // the slab factor in its low mantissa bits; at the AO's resolution for a half-res AO, with
-// DEPTH_GRID), DUAL_LAYER (a second depth layer, a depth peel,
-// gives the backs and the hidden fronts: Bavoil & Sainz 2009).
+// DEPTH_GRID), GBUFFER_GRID (u_normal at the AO's resolution too), DUAL_LAYER (a second
+// depth layer, a depth peel, gives the backs and the hidden fronts: Bavoil & Sainz 2009).
 #include "common/view.glsl"
 #include "common/hbao_pattern.glsl"
 #include "common/slices.glsl"
 
-uniform sampler2D u_normal;   // full-res eye-space normal
+uniform sampler2D u_normal;   // eye-space normal: full res, or with GBUFFER_GRID at the AO's
 uniform float u_radius2;      // R^2: a sample whose front is farther than R does not occlude
 uniform float u_thickness;    // eye units along the view axis
 uniform float u_contrast;
@@ -201,7 +201,7 @@ void main() {
     bool ok = pattern_setup(pt);  // false: background or radius under a pixel
     vec3 P = view_pos(vec2(pt.p), pt.z);
     vec4 ray_k = ray_coefficients();
-    vec3 N = to_pd_normal(texelFetch(u_normal, pt.p, 0).xyz);
+    vec3 N = to_pd_normal(texelFetch(u_normal, gbuffer_texel(pt.p), 0).xyz);
     vec3 V = view_vector(P);
 
     float thickness = u_thickness, radius2 = u_radius2;

@@ -16,7 +16,8 @@
 // output pixels per AO texel: 1 for the X pass of a half-res AO blurred at full res), AO_RES,
 // DETAIL, DETAIL_NORMALS (0: no normal texture, the centre's plane from the depth),
 // DETAIL_NORMAL_WEIGHT (the taps' normals weighted), DETAIL_ORTHO, TEXEL_SHIFT (log2 of full-res pixels per
-// texel of u_ao: where each tap's AO was computed).
+// texel of u_ao: where each tap's AO was computed), GBUFFER_GRID (with AO_RES: u_normal at the
+// AO's resolution, common/view.glsl's gbuffer_texel).
 uniform sampler2D u_ao;        // RG: AO, its depth (0 = background)
 uniform sampler2D u_depth;     // full-res linear depth (resolved); unused with AO_RES
 uniform ivec2 u_direction;     // (1, 0) or (0, 1)
@@ -29,7 +30,7 @@ uniform sampler2D u_edges;
 #if DETAIL
 #include "common/view.glsl"
 #include "common/detail_weight.glsl"
-uniform sampler2D u_normal;    // full-res eye-space normal (resolved)
+uniform sampler2D u_normal;    // eye-space normal (resolved): full res, or the AO's (GBUFFER_GRID)
 #if MSAA_SAMPLES > 1
 uniform sampler2DMS u_normal_ms;
 #endif
@@ -72,9 +73,9 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec2 size, ivec2 ao_siz
         float lw = -fma(x, x, float(r * r) * falloff);
 #if DETAIL_NORMAL_WEIGHT
 #ifdef DETAIL_POW2
-        float wn = detail_normal_weight(nc, texelFetch(u_normal, q, 0).xyz);
+        float wn = detail_normal_weight(nc, texelFetch(u_normal, gbuffer_texel(q), 0).xyz);
 #else
-        lw += detail_normal_log(nc, texelFetch(u_normal, q, 0).xyz);
+        lw += detail_normal_log(nc, texelFetch(u_normal, gbuffer_texel(q), 0).xyz);
 #endif
 #endif
 #if DETAIL_NORMAL_WEIGHT && defined(DETAIL_POW2)
@@ -91,7 +92,7 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec2 size, ivec2 ao_siz
 // The centre's normal: from the normal texture, else from the depth (the no-normals path).
 vec3 centre_normal(ivec2 pc, float zc) {
 #if DETAIL_NORMALS
-    return detail_normal(u_normal, pc);
+    return detail_normal(u_normal, gbuffer_texel(pc));
 #else
     return reconstruct_normal(u_depth, pc, view_pos(vec2(pc), zc));
 #endif

@@ -20,6 +20,7 @@ uniform sampler2D u_ao;
 uniform sampler2D u_depth;
 uniform float u_use_ao;
 uniform vec3 u_background;  // linear; where the coverage (the colour's alpha) is short of 1
+uniform ivec2 u_out_origin;  // the input images' pixel that the output's texel 0 is (its crop)
 #if MSAA_SAMPLES > 1
 uniform sampler2DMS u_depth_ms;
 uniform sampler2D u_edges;
@@ -32,7 +33,7 @@ vec3 detail_normal_ms(ivec2 p, int i) { return to_pd_normal(texelFetch(u_normal_
 #endif
 
 void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
+    ivec2 p = ivec2(gl_FragCoord.xy) + u_out_origin;
 #if UPSAMPLE
 #if MSAA_SAMPLES > 1
     // A loop with a per-pixel trip count rather than an if: llvmpipe runs both sides of an

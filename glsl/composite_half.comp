@@ -5,7 +5,11 @@
 // the texels with a bilinear weight (common/upsample.glsl: pixel 2c + (i, j) those from c to
 // c + (i, j)), so the block evaluates 9 detail weights where four fragments evaluate 16, and
 // fetches the texels' normals once. The result is composite.frag's.
-// Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl).
+// Pixels are addressed in the coordinates of the images the AO was computed over (the guard
+// band's); the colour, depth and normal images and the output may cover only part of that
+// (u_image_origin, u_out_origin: where their texel 0 lies).
+// Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl),
+// GBUFFER_GRID (the AO texels' normals from the AO-resolution G-buffer, u_grid_normal).
 layout(local_size_x = 8, local_size_y = 8) in;
 #include "common/view.glsl"
 #include "common/detail_weight.glsl"
@@ -17,16 +21,25 @@ uniform sampler2D u_normal;
 uniform float u_use_ao;
 uniform vec3 u_background;  // linear; where the coverage (the colour's alpha) is short of 1
 uniform ivec4 u_region;      // the full-res pixels to write (x, y, w, h; x and y even)
+uniform ivec2 u_image_origin;  // pixel of u_color, u_depth and u_normal's texel 0
+uniform ivec2 u_out_origin;    // pixel of u_out's texel 0
 layout(rgba32f, binding = 0) uniform writeonly image2D u_out;  // RGB colour x AO, A the AO
+#ifdef GBUFFER_GRID
+uniform sampler2D u_grid_normal;  // the AO texels' normals: texel c that of pixel 2c
+#define TEXEL_NORMAL(q) texelFetch(u_grid_normal, (q) >> 1, 0)
+#else
+#define TEXEL_NORMAL(q) texelFetch(u_normal, (q) - u_image_origin, 0)
+#endif
 
 // Pixel 2c + o of the block: its upsampled AO from the texels (a, d, q, nq), composited.
 void shade(ivec2 c, ivec2 o, ivec2 hi, vec4 a, vec4 d, ivec2 q[4], vec3 nq[4], vec4 ray_k) {
     ivec2 p = 2 * c + o;
     if (any(greaterThanEqual(p, hi))) return;
-    float z = texelFetch(u_depth, p, 0).r;
+    ivec2 pi = p - u_image_origin;
+    float z = texelFetch(u_depth, pi, 0).r;
     float ao = 1.0;
     if (z > 0.0) {
-        vec3 N = detail_normal(u_normal, p);
+        vec3 N = detail_normal(u_normal, pi);
         DetailPlane pl = detail_plane(ray_k, N, u_sharpness / z, p, z);
 #if DETAIL_NORMAL_WEIGHT
         vec3 nc = detail_gl(N);
@@ -55,8 +68,8 @@ void shade(ivec2 c, ivec2 o, ivec2 hi, vec4 a, vec4 d, ivec2 q[4], vec3 nq[4], v
         ao = upsample_mean(a, mix(vec4(1e30), abs(d - z), greaterThan(d, vec4(0.0))), wb, w, z);
     }
     ao = mix(1.0, ao, u_use_ao);
-    vec4 col = texelFetch(u_color, p, 0);  // premultiplied by the coverage
-    imageStore(u_out, p, vec4(col.rgb * ao + (1.0 - col.a) * u_background, ao));
+    vec4 col = texelFetch(u_color, pi, 0);  // premultiplied by the coverage
+    imageStore(u_out, p - u_out_origin, vec4(col.rgb * ao + (1.0 - col.a) * u_background, ao));
 }
 
 void main() {
@@ -76,7 +89,7 @@ void main() {
         d[i] = v.y;
         q[i] = min(t * 2, u_full_size - 1);
 #if DETAIL_NORMAL_WEIGHT
-        nq[i] = texelFetch(u_normal, q[i], 0).xyz;
+        nq[i] = TEXEL_NORMAL(q[i]).xyz;
 #endif
     }
     vec4 ray_k = ray_coefficients();

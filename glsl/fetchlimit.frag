@@ -6,7 +6,7 @@
 // Compile-time: NUM_DIRECTIONS, NUM_STEPS, QUALITY (0 low, 1 normal, 2 high), USE_NORMALS,
 // DEPTH_GRID and DUAL_LAYER (the bitmask's: its grid at half res, and a second depth layer's
 // texel a step, as bitmask.frag reads them), LOCKSTEP (the slice engines' loop: every march in
-// step).
+// step), GBUFFER_GRID (the normal at the AO's resolution, as the bitmask then reads it).
 #include "common/view.glsl"
 #include "common/hbao_pattern.glsl"
 
@@ -36,7 +36,7 @@ void main() {
     float sum = pt.z;
 #if QUALITY != 0
 #if USE_NORMALS
-    sum += texelFetch(u_normal, pt.p, 0).x;
+    sum += texelFetch(u_normal, gbuffer_texel(pt.p), 0).x;
 #else
     ivec2 hi = u_full_size - 1;
     sum += fetch_depth(u_depth, min(pt.p + ivec2(1, 0), hi)) + fetch_depth(u_depth, max(pt.p - ivec2(1, 0), ivec2(0)))

@@ -6,14 +6,22 @@
 // colour is shaded apart (common/shading.glsl): with the vertex normals and the normal map.
 // Compile-time, besides shading.glsl's: MATERIALS, TEXTURED, ALPHA_CUTOUT, UNLIT, PEEL,
 // BAKED_AO_OUT (a fourth target gets 1 - the baked occlusion), AO_MAPPED_NORMAL (the normal
-// buffer gets the shading normal instead: for measurements, see QUALITY.md).
+// buffer gets the shading normal instead: for measurements, see QUALITY.md), GBUFFER (depth
+// and normal alone, at locations 0 and 1, no shading: the AO-resolution G-buffer of a half-res
+// AO; the peel, PEEL, writes the same two).
 #include "common/shading.glsl"
 in vec3 v_eye;
 uniform float u_diffuse;   // 1: shaded base colour ("Show Diffuse"); 0: uniform white
 uniform float u_ortho;
+#if defined(GBUFFER) || defined(PEEL)
+#define DEPTH_NORMAL_ONLY 1
+layout(location = 0) out float o_depth;
+layout(location = 1) out vec4 o_normal;
+#else
 layout(location = 0) out vec4 o_color;
 layout(location = 1) out float o_depth;
 layout(location = 2) out vec4 o_normal;
+#endif
 #ifdef BAKED_AO_OUT
 layout(location = 3) out float o_baked;  // 1 - baked occlusion: the background's clear 0 is none
 #endif
@@ -63,6 +71,18 @@ void main() {
     vec3 n = normalize(cross(dFdx(v_eye), dFdy(v_eye)));
     vec3 to_eye = u_ortho > 0.5 ? vec3(0.0, 0.0, 1.0) : -v_eye;
     if (dot(n, to_eye) < 0.0) n = -n;
+#ifdef DEPTH_NORMAL_ONLY
+#ifdef ALPHA_CUTOUT
+    alpha_cutout(base_color().a);
+#endif
+    o_depth = -v_eye.z;
+    o_normal = vec4(n, 1.0);
+#ifdef PEEL
+    float facing = gl_FrontFacing ? 1.0 : -1.0;
+    o_depth *= facing;
+    o_normal.w = facing;
+#endif
+#else
     vec3 n_shade = shading_normal(n, v_eye);
 #ifdef UNLIT
     float shade = 1.0;  // KHR_materials_unlit: the base colour as it is
@@ -95,9 +115,5 @@ void main() {
 #ifdef BAKED_AO_OUT
     o_baked = 1.0 - baked;
 #endif
-#ifdef PEEL
-    float facing = gl_FrontFacing ? 1.0 : -1.0;
-    o_depth *= facing;
-    o_normal.w = facing;
 #endif
 }

@@ -8,7 +8,8 @@
 // second fetch, or an RG32F texture, costs llvmpipe a third more on the whole pass). The depth
 // moves by at most 2^-18 of itself. Drawn at the AO's resolution (u_ao_scale 2: the half-res
 // march's depth grid, DEPTH_GRID of common/hbao_pattern.glsl), texel c is full-res pixel 2c.
-// Compile-time: ORTHO.
+// Compile-time: ORTHO, GBUFFER_GRID (u_depth and u_normal at the AO's resolution too:
+// common/view.glsl's gbuffer_texel).
 #include "common/view.glsl"
 
 uniform sampler2D u_depth;
@@ -20,8 +21,8 @@ const float MIN_COS_SLAB = 0.1;  // the adaptive thickness is at most 10 x the t
 
 void main() {
     ivec2 p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
-    float z = fetch_depth(u_depth, p);
-    vec3 n = to_pd_normal(texelFetch(u_normal, p, 0).xyz);
+    float z = fetch_depth(u_depth, gbuffer_texel(p));
+    vec3 n = to_pd_normal(texelFetch(u_normal, gbuffer_texel(p), 0).xyz);
 #if ORTHO
     float cos_a = abs(n.z);
 #else

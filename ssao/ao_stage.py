@@ -105,7 +105,7 @@ class AOStage:
         return self._jitter
 
     def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True,
-            full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None):
+            full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None, full_size=None):
         """AO for `depth` (R32F linear eye depth, 0 = background) and `normal` (GL eye space).
         Returns (ao texture, full-res pixels per AO texel, edge texture or None).
         `timed(name, fn)` runs a pass under a timer. A half-res AO blurred at its own
@@ -115,9 +115,13 @@ class AOStage:
         `normal_ms` (with `depth_ms`) feeds the detail blur's per-sample path at MSAA edges.
         `layer2`: (depth, normal) textures of the second depth layer (--depth-layers 2), for
         the engines that read it (ray-march, bitmask). `crop` (x, y, w, h): the only pixels
-        the caller reads (a guard band); the passes then run on what those need alone."""
+        the caller reads (a guard band); the passes then run on what those need alone.
+        `full_size` (w, h): `depth` and `normal` are an AO-resolution G-buffer of a w x h image
+        (texel c the surface at pixel 2c: the pipeline's, where ao_gbuffer says so), which the
+        half-res bitmask that marches its own grid reads at every step (GBUFFER_GRID)."""
         lib = self.lib
-        size = depth.size
+        size = tuple(full_size or depth.size)
+        gbuffer_grid = full_size is not None
         ao = settings.ao
         scale = 2 if ao.half_res else 1
         aosize = constants.ao_size(size[0], size[1], ao.half_res)
@@ -129,6 +133,9 @@ class AOStage:
         slab = ao.technique == "bitmask" and settings.gtao.adaptive_thickness
         grid = constants.depth_grid(ao.technique, ao, settings.gtao)  # the prepass at the AO's resolution
         rebuild = ao.technique in NORMAL_TECHNIQUES and not use_normals
+        if gbuffer_grid and (not grid or rebuild or use_edges or full_size_blur or layer2 is not None
+                             or (settings.blur.enabled and not ao_res_blur)):
+            raise ValueError("an AO-resolution G-buffer feeds the half-res bitmask on its own grid alone")
         t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges,
                           ao_res_blur and settings.blur.enabled and full_size_blur, bent_normals,
                           (aosize if grid else size) if slab else None, rebuild)
@@ -154,10 +161,10 @@ class AOStage:
             march_depth = depth
             if slab:
                 timed("thickness", lambda: thickness_pass.run(lib, t["fbo_slab"], depth, normal, camera, size,
-                                                                  2 if grid else 1))
+                                                                  2 if grid else 1, gbuffer_grid))
                 march_depth = t["slab"]
             timed("bitmask", lambda: bitmask_pass.run(lib, ao_fbo, march_depth, normal, jitter, ao, settings.gtao,
-                                                      radius, camera, size, bent_normals, layer2))
+                                                      radius, camera, size, bent_normals, layer2, gbuffer_grid))
         elif ao.technique == "hbao":
             timed("hbao", lambda: hbao_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao, settings.hbao,
                                                 radius, camera, size, use_normals))
@@ -172,7 +179,8 @@ class AOStage:
             return t["ao_raw"], scale, edges
         bl = settings.blur
         # The detail mode's geometry: normals (None on the no-normals path) and the camera.
-        geo = {"normal": normal if use_normals else None, "normal_ms": normal_ms, "camera": camera}
+        geo = {"normal": normal if use_normals else None, "normal_ms": normal_ms, "camera": camera,
+               "full_size": size, "gbuffer_grid": gbuffer_grid}
         if ao_res_blur:
             timed("blur_x", lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, bl, (1, 0), scale,
                                                   ao_res=True, **geo))

@@ -62,8 +62,8 @@ TECHNIQUES = ("hbao", "gtao", "bitmask")
 
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "swiftshader", "lavapipe")
 # Pipeline order of the pass names in Frame.timings, for table columns; others follow.
-PASS_ORDER = ("scene3d", "resolve", "thickness", "hbao", "gtao", "bitmask", "raymarch", "edges", "blur_x", "blur_y",
-              "blur_x_ss", "blur_y_ss", "composite")
+PASS_ORDER = ("scene3d", "scene3d_ao", "resolve", "thickness", "hbao", "gtao", "bitmask", "raymarch", "edges",
+              "blur_x", "blur_y", "blur_x_ss", "blur_y_ss", "composite")
 AO_PASSES = ("hbao", "gtao", "bitmask")
 # What each column of the per-pass table measures (printed under it). A pass column and the
 # "AO pass" column time the same draw (tests/test_bench.py checks that it is the same draw:
@@ -272,6 +272,7 @@ class KernelPair:
         self.depth = self._copy(inputs["depth"])
         self.normal = self._copy(inputs["normal"])
         self.layer2 = tuple(self._copy(x) for x in inputs["layer2"]) if inputs["layer2"] else None
+        self.gbuffer_grid = inputs.get("gbuffer_grid", False)  # the normal at the AO's resolution
         self.technique = tech = settings.ao.technique
         pattern = constants.slice_pattern(settings.ao, settings.gtao) if tech != "hbao" else settings.ao
         jit = constants.jitter_data(settings.ao.seed, pattern.directions)
@@ -312,7 +313,7 @@ class KernelPair:
                           self.camera, self.size)
         else:
             bitmask_pass.run(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao,
-                             self.radius, self.camera, self.size, layer2=self.layer2)
+                             self.radius, self.camera, self.size, layer2=self.layer2, gbuffer_grid=self.gbuffer_grid)
 
     def fetch_limit(self) -> None:
         from .passes import fetchlimit
@@ -324,7 +325,8 @@ class KernelPair:
         else:
             fetchlimit.run_slices(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao,
                                   self.technique, self.radius, self.camera, self.size,
-                                  self.layer2[0] if self.layer2 and self.technique == "bitmask" else None)
+                                  self.layer2[0] if self.layer2 and self.technique == "bitmask" else None,
+                                  self.gbuffer_grid)
 
     def read(self):
         """The last kernel's output over its whole target (the frame's AO texture, whose

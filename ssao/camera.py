@@ -144,3 +144,16 @@ def fit_clip_planes(cam: Camera, bounds) -> Camera:
     else:
         near = max(float(depth.min()) * 0.99, far * 1e-3)
     return replace(cam, znear=near, zfar=far)
+
+
+def grid_projection(projection: np.ndarray, size, grid) -> np.ndarray:
+    """`projection`, made for a `size` (w, h) image, for a draw at `grid` = ((w + 1) // 2,
+    (h + 1) // 2) texels (a half-res AO's G-buffer): scaled and shifted in clip space so that
+    texel c's centre is on pixel 2c's centre of the full-size image (a quarter-texel shift),
+    i.e. texel c sees what full-size pixel 2c sees."""
+    (w, h), (gw, gh) = size, grid
+    sx, sy = w / (2.0 * gw), h / (2.0 * gh)
+    m = np.eye(4)
+    m[0, 0], m[0, 3] = sx, sx + 0.5 / gw - 1.0
+    m[1, 1], m[1, 3] = sy, sy + 0.5 / gh - 1.0
+    return m @ np.asarray(projection, dtype=np.float64)

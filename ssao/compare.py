@@ -23,7 +23,7 @@ CANDIDATES = (
     ("raymarch", "ray-march", {"technique": "raymarch"}),
 ) + tuple((f"{t}-{q}", f"{label} {q}", {"technique": t, "quality": q})
           for t, label in (("gtao", "GTAO"), ("bitmask", "bitmask")) for q in SLICE_QUALITIES)
-NON_AO_PASSES = ("scene3d", "resolve", "composite")  # an AO time is everything else (AO, blur, edges...)
+NON_AO_PASSES = ("scene3d", "scene3d_ao", "resolve", "composite")  # an AO time is everything else (AO, blur, edges...)
 DEPTH_TOLERANCE = 1e-3   # relative: "the same surface"
 HEATMAP_MAX = 0.5        # |candidate - truth| shown from 0 (black) to this (white-yellow)
 STDERR_MAX = 0.1

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import constants
-from .camera import Camera, apply_controls, fit_clip_planes, frame_bounds, look_at, widened
+from .camera import Camera, apply_controls, fit_clip_planes, frame_bounds, grid_projection, look_at, widened
 from .errors import UserError
 from .ao_stage import AOStage
 from .passes import composite as composite_pass
@@ -22,6 +22,7 @@ from .shaders import ShaderLibrary
 
 GL_RGBA8_SNORM = 0x8F97
 MEMORY_BUDGET_BYTES = 6 * 1024**3
+AO_GBUFFER = True  # a half-res AO's own G-buffer where ao_gbuffer allows it (False: for A/B tests)
 
 
 @dataclass
@@ -88,6 +89,19 @@ def render_size(settings: RenderSettings) -> tuple[int, int]:
     """The size the passes run at: the requested size plus the guard band on each side."""
     gx, gy = constants.guard_band_pad(settings.width, settings.height, settings.guard_band)
     return settings.width + 2 * gx, settings.height + 2 * gy
+
+
+def ao_gbuffer(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False) -> bool:
+    """Whether a frame's AO reads a G-buffer drawn at its own resolution (GBUFFER_GRID of
+    glsl/common/view.glsl) rather than the full-res one: the half-res bitmask that marches its
+    own grid (constants.depth_grid), one sample a pixel, one depth layer, the triangles'
+    normals, blurred (if at all) at the AO's resolution and upsampled by the detail weights.
+    Everything else those passes read is then at the AO's resolution, so with a guard band
+    the full-res Scene3D draws only the kept pixels (the band feeds the AO alone)."""
+    ao, blur = settings.ao, settings.blur
+    return (ao.enabled and constants.depth_grid(ao.technique, ao, settings.gtao) and samples == 1
+            and ao.depth_layers == 1 and not mapped_ao_normals and blur.mode == "detail"
+            and (not blur.enabled or blur.resolution == "ao"))
 
 
 def estimate_bytes(width: int, height: int, samples: int, layers: int = 1) -> int:
@@ -164,8 +178,12 @@ class Renderer:
         self._targets = {}
         self._target_key = None
 
-    def _ensure_targets(self, size, samples, layers=1, baked=False):
-        key = (size, samples, layers, baked)
+    def _ensure_targets(self, size, samples, layers=1, baked=False, out_size=None, grid=None):
+        """The frame's targets: Scene3D's at `size`, the composite's at `out_size` (the crop:
+        all it writes; default `size`); with `grid` (the AO's size), also the AO-resolution
+        G-buffer (depth, normal) that a half-res AO reads instead (ao_gbuffer)."""
+        out_size = out_size or size
+        key = (size, samples, layers, baked, out_size, grid)
         if key == self._target_key:
             return self._targets
         self._release_targets()
@@ -199,8 +217,9 @@ class Renderer:
             t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"], *extra], t["zbuf"])
             if baked:
                 t["fbo_baked"] = ctx.framebuffer([t["baked"]])
-        # RGB colour x AO, A the AO: one float target (EXR/TIFF keep it unquantized)
-        t["out_color"] = ctx.texture(size, 4, dtype="f4")
+        # RGB colour x AO, A the AO: one float target (EXR/TIFF keep it unquantized), the size
+        # of what is kept (llvmpipe clears every byte it allocates)
+        t["out_color"] = ctx.texture(out_size, 4, dtype="f4")
         t["fbo_out"] = ctx.framebuffer([t["out_color"]])
         if layers > 1:  # the peeled layer: one sample a pixel, as the AO reads the first
             t["depth2"] = ctx.texture(size, 1, dtype="f4")
@@ -208,9 +227,14 @@ class Renderer:
             for k in ("depth2", "normal2"):
                 t[k].filter = t["depth"].filter
             t["zbuf_peel"] = ctx.depth_renderbuffer(size)
-            # Attachment 0 takes the peel's colour output, which nobody reads: out_color,
-            # which the composite overwrites whole afterwards.
-            t["fbo_peel"] = ctx.framebuffer([t["out_color"], t["depth2"], t["normal2"]], t["zbuf_peel"])
+            t["fbo_peel"] = ctx.framebuffer([t["depth2"], t["normal2"]], t["zbuf_peel"])
+        if grid:  # the AO-resolution G-buffer: texel c the surface at pixel 2c of the guard band's image
+            t["grid_depth"] = ctx.texture(grid, 1, dtype="f4")
+            t["grid_normal"] = ctx.texture(grid, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
+            for k in ("grid_depth", "grid_normal"):
+                t[k].filter = t["depth"].filter
+            t["zbuf_grid"] = ctx.depth_renderbuffer(grid)
+            t["fbo_grid"] = ctx.framebuffer([t["grid_depth"], t["grid_normal"]], t["zbuf_grid"])
         self._targets, self._target_key = t, key
         return t
 
@@ -280,20 +304,35 @@ class Renderer:
         # With a guard band every pass runs on the larger image seen by a widened camera, and
         # the read-back crops the requested pixels out of its centre.
         w, h = render_size(settings)
+        banded = (w, h) != settings.size
         crop = ((w - settings.width) // 2, (h - settings.height) // 2, settings.width, settings.height)
-        view_cam = camera if (w, h) == settings.size else widened(camera, settings.height, h)
+        view_cam = widened(camera, settings.height, h) if banded else camera
         ao_s = settings.ao
         layers = ao_s.depth_layers
-        t = self._ensure_targets((w, h), samples, layers, baked_ao_out)
+        use_ao = ao_s.enabled and ao_s.technique != "none"
+        if bent_normals and not use_ao:
+            raise UserError("bent normals need AO: drop --no-ao / --technique none")
+        # A half-res AO that reads its own grid alone gets a G-buffer drawn at its resolution
+        # over the band; the full-res Scene3D then draws the kept pixels alone.
+        grid = (constants.ao_size(w, h, True) if AO_GBUFFER and banded and composite_pass.computes(self.ctx)
+                and ao_gbuffer(settings, samples, mapped_ao_normals) else None)
+        t = self._ensure_targets(settings.size if grid else (w, h), samples, layers, baked_ao_out, settings.size,
+                                 grid)
         shading = scene3d_pass.Shading(settings.normal_maps, settings.baked_ao, baked_ao_out, mapped_ao_normals)
         geometry = self._ensure_mesh(scene, camera.view, shading)
         radius = constants.ao_radius(ao_s, scene.diagonal)
         timings: dict = {}
         lib = self.lib
         proj = view_cam.projection(w / h)
+        # Without the band's pixels: the band's image, shifted so that the target holds the crop.
+        scene_view = (-crop[0], -crop[1], w, h) if grid else None
         self._timed("scene3d", timings, lambda: scene3d_pass.run(
             lib, t["fbo_scene"], geometry, camera.view, proj, diffuse=settings.diffuse, ortho=camera.is_ortho,
-            cull=settings.cull_back_faces))
+            cull=settings.cull_back_faces, viewport=scene_view))
+        if grid:
+            self._timed("scene3d_ao", timings, lambda: scene3d_pass.run(
+                lib, t["fbo_grid"], geometry, camera.view, grid_projection(proj, (w, h), grid), diffuse=False,
+                ortho=camera.is_ortho, cull=settings.cull_back_faces, gbuffer=True))
         if samples > 1:
             self._timed("resolve", timings, lambda: resolve_pass.run(
                 lib, t["fbo_color_ms"], t["fbo_color"], t["depth_ms"], t["normal_ms"], t["fbo_resolve"],
@@ -302,32 +341,33 @@ class Renderer:
             self._timed("peel", timings, lambda: scene3d_pass.run(
                 lib, t["fbo_peel"], geometry, camera.view, proj, diffuse=False, ortho=camera.is_ortho,
                 peel=(t["depth"], constants.PEEL_EPSILON)))
-        use_ao = ao_s.enabled and ao_s.technique != "none"
-        if bent_normals and not use_ao:
-            raise UserError("bent normals need AO: drop --no-ao / --technique none")
+        ao_depth, ao_normal = (t["grid_depth"], t["grid_normal"]) if grid else (t["depth"], t["normal"])
         ao_tex, ao_scale, edges = None, 1, None
         if use_ao:
             ao_tex, ao_scale, edges = self.ao_stage.run(
-                t["depth"], t["normal"], view_cam, settings, radius,
+                ao_depth, ao_normal, view_cam, settings, radius,
                 lambda name, fn: self._timed(name, timings, fn),
                 depth_ms=t.get("depth_ms"), bent_normals=bent_normals, normal_ms=t.get("normal_ms"),
                 layer2=(t["depth2"], t["normal2"]) if layers > 1 else None,
-                crop=crop if (w, h) != settings.size else None)
+                crop=crop if banded else None, full_size=(w, h) if grid else None)
         else:
             ao_tex = t["depth"]  # unused by the composite when use_ao is off
-        self.last_inputs = {"size": (w, h), "camera": view_cam, "radius": radius, "depth": t["depth"],
-                            "normal": t["normal"], "layer2": (t["depth2"], t["normal2"]) if layers > 1 else None}
-        t["fbo_out"].extra = crop if (w, h) != settings.size else None  # the read-back's pixels alone
+        self.last_inputs = {"size": (w, h), "camera": view_cam, "radius": radius, "depth": ao_depth,
+                            "normal": ao_normal, "layer2": (t["depth2"], t["normal2"]) if layers > 1 else None,
+                            "gbuffer_grid": grid is not None}
         background = settings.background_color
         self._timed("composite", timings, lambda: composite_pass.run(
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,
             t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam,
-            background=background.rgb))
+            background=background.rgb, region=crop, full_size=(w, h), image_origin=crop[:2] if grid else (0, 0),
+            grid_normal=t["grid_normal"] if grid else None))
+        # The crop of the scene's targets: all of them without the band's pixels.
+        scene_crop = (0, 0, *settings.size) if grid else crop
         frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
         if read_back == "color":
-            self._read_back(frame, t, crop, use_ao, edges, background, composite_only=True)
+            self._read_back(frame, t, crop, scene_crop, use_ao, edges, background, composite_only=True)
         elif read_back:
-            self._read_back(frame, t, crop, use_ao, edges, background)
+            self._read_back(frame, t, crop, scene_crop, use_ao, edges, background)
             if bent_normals:
                 frame.bent_normal = self._read_bent(crop, ao_s.half_res, frame.depth)
         return frame
@@ -342,14 +382,15 @@ class Renderer:
             b = np.repeat(np.repeat(b, 2, 0), 2, 1)[:h, :w]
         return np.where((depth > 0)[..., None], b[::-1], np.float32(0.0)).astype(np.float32)
 
-    def _read_back(self, frame, t, crop, use_ao, edges, background, composite_only=False):
-        x0, y0, w, h = crop  # the requested image inside the render targets (all of them
-        # without a guard band); x0 and y0 are even, so a half-res texture crops at x0/2, y0/2
+    def _read_back(self, frame, t, crop, scene_crop, use_ao, edges, background, composite_only=False):
+        x0, y0, w, h = crop  # the requested image inside the AO's targets (all of them
+        # without a guard band); x0 and y0 are even, so a half-res texture crops at x0/2, y0/2.
+        # scene_crop: the same in Scene3D's targets; the composite's is all of its target.
 
         # Each image is one copy out of the bytes GL returns (flipped to top row first): in a
         # fresh process most of the read-back's time is first touches of new memory.
-        def view(fbo, attachment, comps, dtype="f4"):
-            raw = fbo.read(viewport=crop, components=comps, attachment=attachment, dtype=dtype)
+        def view(fbo, attachment, comps, dtype="f4", viewport=scene_crop):
+            raw = fbo.read(viewport=viewport, components=comps, attachment=attachment, dtype=dtype)
             a = np.frombuffer(raw, dtype=np.float32 if dtype == "f4" else np.uint8)
             return a.reshape(h, w, comps)[::-1]
 
@@ -364,7 +405,7 @@ class Renderer:
             a = view(fbo, attachment, comps, dtype)
             return np.array(a if comps > 1 else a[..., 0], order="C", copy=True)
 
-        out = view(t["fbo_out"], 0, 4)
+        out = view(t["fbo_out"], 0, 4, viewport=(0, 0, w, h))
         frame.color = np.array(out[..., :3], order="C", copy=True)
         frame.ao = np.array(out[..., 3], order="C", copy=True)
         scene_fbo = t.get("fbo_color") or t["fbo_scene"]
@@ -391,7 +432,7 @@ class Renderer:
             frame.edges = (texture(edges, 1, np.uint8)[..., 0] > 127).astype(np.float32)
         if "fbo_peel" in t:
             # The peel stores back faces' depths negated (glsl/scene3d.frag); normal2's w has the facing.
-            frame.depth2, frame.normal2 = np.abs(img(t["fbo_peel"], 1, 1)), img(t["fbo_peel"], 2, 4)
+            frame.depth2, frame.normal2 = np.abs(img(t["fbo_peel"], 0, 1)), img(t["fbo_peel"], 1, 4)
 
     def make_current(self) -> None:
         """Make this Renderer's context current: creating or releasing another context

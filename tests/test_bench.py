@@ -136,6 +136,8 @@ def _draw(renderer, pair, shader, s, **defines):
     dual = pair.layer2 is not None and tech == "bitmask"
     if dual:
         textures["u_depth2"] = pair.layer2[0]
+    if pair.gbuffer_grid:  # the normal at the AO's resolution (the pipeline's own G-buffer there)
+        defines = {"GBUFFER_GRID": 1, **defines}
     if tech == "hbao":
         spec = fullscreen_spec(shader, **constants.hbao_defines(s.ao, s.hbao), **defines)
         uniforms = (constants.hbao_uniforms(s.ao, s.hbao, pair.radius, cam, *size)

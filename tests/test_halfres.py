@@ -172,3 +172,69 @@ def test_api_returns_full_size_half_res_ao(renderer):
         depth.release()
         normal.release()
         ssao.release(ctx)
+
+
+def test_which_frames_draw_the_ao_resolution_gbuffer():
+    from ssao.pipeline import ao_gbuffer
+
+    s = RenderSettings(width=160, height=120).with_overrides(half_res=True)  # the default at half res
+    assert ao_gbuffer(s, 1)
+    assert not ao_gbuffer(s.with_overrides(half_res=False), 1)
+    assert not ao_gbuffer(s, 4)  # MSAA: the AO reads the resolve
+    assert not ao_gbuffer(s.with_overrides(depth_layers=2), 1)  # the peel is drawn at full res
+    assert not ao_gbuffer(s, 1, mapped_ao_normals=True)  # the shading normals need the colour draw
+    assert not ao_gbuffer(s.with_overrides(technique="gtao"), 1)  # marches full-res depth
+    assert not ao_gbuffer(s.with_overrides(adaptive_thickness=False), 1)  # likewise
+    assert not ao_gbuffer(s.with_overrides(blur_res="full"), 1)  # a full-res blur reads full-res normals
+    assert not ao_gbuffer(s.with_overrides(blur_mode="bilateral"), 1)
+    assert ao_gbuffer(s.with_overrides(blur=False), 1)
+
+
+def _split(renderer, scene, cam, s, on):
+    import ssao.pipeline as pl
+
+    old, pl.AO_GBUFFER = pl.AO_GBUFFER, on
+    try:
+        return renderer.render(scene, cam, s)
+    finally:
+        pl.AO_GBUFFER = old
+
+
+def test_the_ao_resolution_gbuffer_texel_c_is_the_surface_at_pixel_2c(renderer):
+    """A half-res AO under a guard band reads a G-buffer drawn at its own resolution (its
+    projection shifted a quarter texel), not the full-res one at even pixels: the same
+    surfaces, to the rasterizer's rounding."""
+    scene, cam = scene_camera(load_scene("room"))
+    s = RenderSettings(width=161, height=119).with_overrides(half_res=True)  # odd: the grid rounds up
+    _split(renderer, scene, cam, s, False)
+    t = renderer._targets
+    w, h = t["depth"].size
+    full_d = np.frombuffer(t["depth"].read(), np.float32).reshape(h, w)
+    full_n = np.frombuffer(t["normal"].read(), np.int8).reshape(h, w, 4)
+    frame = _split(renderer, scene, cam, s, True)
+    t = renderer._targets
+    assert "scene3d_ao" in frame.timings and t["color"].size == t["depth"].size == (161, 119)
+    gw, gh = t["grid_depth"].size
+    assert (gw, gh) == constants.ao_size(w, h, True)
+    grid_d = np.frombuffer(t["grid_depth"].read(), np.float32).reshape(gh, gw)
+    grid_n = np.frombuffer(t["grid_normal"].read(), np.int8).reshape(gh, gw, 4)
+    want_d, want_n = full_d[::2, ::2], full_n[::2, ::2]  # GL rows, bottom first: texel c is pixel 2c
+    assert want_d.shape == grid_d.shape
+    fg = (want_d > 0) & (grid_d > 0)
+    assert np.mean((want_d > 0) != (grid_d > 0)) < 0.002  # coverage, to a few edge texels
+    rel = np.abs(grid_d - want_d)[fg] / want_d[fg]
+    assert np.mean(rel < 1e-5) > 0.995, np.percentile(rel, [50, 99, 99.9])
+    assert np.mean(np.abs(grid_n.astype(int) - want_n).max(-1)[fg] <= 1) > 0.995
+
+
+@pytest.mark.parametrize("name", ["room", "nave", "thin"])
+def test_the_ao_resolution_gbuffer_changes_the_half_res_frame_by_rounding_alone(renderer, name):
+    scene, cam = scene_camera(load_scene(name))
+    s = RenderSettings(width=160, height=120).with_overrides(half_res=True)
+    a, b = _split(renderer, scene, cam, s, False), _split(renderer, scene, cam, s, True)
+    assert "scene3d_ao" in b.timings and "scene3d_ao" not in a.timings
+    d = np.abs(a.ao - b.ao)
+    assert d.mean() < 1e-3 and np.mean(d > 0.02) < 0.005, (d.mean(), np.mean(d > 0.02))
+    c = np.abs(a.scene_color - b.scene_color).max(-1)  # the colour draw covers the crop alone now
+    assert np.mean(c > 1e-3) < 0.001 and np.array_equal(a.alpha, b.alpha)
+    assert np.allclose(a.depth, b.depth, rtol=1e-4, atol=0)

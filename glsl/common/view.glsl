@@ -9,6 +9,17 @@ float fetch_depth(sampler2D depth_tex, ivec2 p) {
     return texelFetch(depth_tex, p, 0).r;
 }
 
+// The G-buffer texel (depth, normal) of full-res pixel p: p itself; with GBUFFER_GRID (a
+// half-res AO's G-buffer drawn at the AO's resolution, texel c the surface at pixel 2c's
+// centre) p / 2, for the even pixels the AO's passes read.
+ivec2 gbuffer_texel(ivec2 p) {
+#ifdef GBUFFER_GRID
+    return p >> 1;
+#else
+    return p;
+#endif
+}
+
 // xy of the eye ray through a (fractional) full-res pixel position, per unit depth.
 vec2 ray_xy(vec2 pixel) {
     vec2 ndc = (pixel + 0.5) / vec2(u_full_size) * 2.0 - 1.0;

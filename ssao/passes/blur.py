@@ -8,14 +8,15 @@ from .common import draw_fullscreen, fullscreen_spec
 
 
 def spec(blur, samples: int = 1, ao_shift: int = 0, ao_res: bool = False, grid_scale: int = 1,
-         detail_normals: bool = True, ortho: bool = False):
+         detail_normals: bool = True, ortho: bool = False, gbuffer_grid: bool = False):
     detail = blur.mode == "detail"
     texel_shift = (int(grid_scale).bit_length() - 1) if ao_res else ao_shift
     return fullscreen_spec("blur.frag", KERNEL_RADIUS=constants.blur_kernel(blur, grid_scale)[0],
                            MSAA_SAMPLES=samples, AO_SHIFT=ao_shift, AO_RES=int(ao_res), DETAIL=int(detail),
                            DETAIL_NORMALS=int(detail and detail_normals), TEXEL_SHIFT=texel_shift if detail else 0,
                            DETAIL_NORMAL_WEIGHT=int(detail and detail_normals and blur.normal_power > 0),
-                           DETAIL_ORTHO=int(detail and ortho), **pow2_define(blur, detail))
+                           DETAIL_ORTHO=int(detail and ortho), **pow2_define(blur, detail),
+                           **({"GBUFFER_GRID": 1} if gbuffer_grid and detail else {}))
 
 
 def pow2_define(blur, detail: bool) -> dict:
@@ -25,11 +26,13 @@ def pow2_define(blur, detail: bool) -> dict:
 
 
 def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges=None, ao_res=False, *,
-        normal=None, normal_ms=None, camera=None) -> None:
+        normal=None, normal_ms=None, camera=None, full_size=None, gbuffer_grid=False) -> None:
     """One blur direction into `fbo`. `ao_scale`: full-res pixels per texel of `ao_tex`. With
     `ao_res`, the blur runs on the AO's own grid (fbo at the AO's size; depth unused by the
     bilateral mode). The detail mode needs `camera` and reads `normal` (None: the plane from
-    the depth alone) and, at MSAA edges, `normal_ms`."""
+    the depth alone) and, at MSAA edges, `normal_ms`. `full_size`: the full-res image's size
+    (default `depth`'s); `gbuffer_grid` (with `ao_res`): `depth` and `normal` are at the AO's
+    resolution (the pipeline's AO-resolution G-buffer)."""
     textures = {"u_ao": ao_tex} if ao_res else {"u_ao": ao_tex, "u_depth": depth}
     samples = 1
     per_sample = depth_ms is not None and edges is not None and not ao_res
@@ -45,6 +48,7 @@ def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges
             textures["u_normal"] = normal
             if per_sample:
                 textures["u_normal_ms"] = normal_ms
-        uniforms.update(constants.view_uniforms(camera, *depth.size))
+        uniforms.update(constants.view_uniforms(camera, *(full_size or depth.size)))
     draw_fullscreen(lib, spec(blur, samples, shift, ao_res, grid, normal is not None,
-                              blur.mode == "detail" and camera.is_ortho), fbo, textures, uniforms)
+                              blur.mode == "detail" and camera.is_ortho, gbuffer_grid and ao_res), fbo, textures,
+                    uniforms)

@@ -18,14 +18,28 @@ def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: 
                            **(pow2 or {}))
 
 
+def computes(ctx) -> bool:
+    """Whether the half-res detail composite runs as composite_half.comp on this context."""
+    return USE_COMPUTE and ctx.version_code >= 430
+
+
 def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, edges=None, *,
-        normal=None, normal_ms=None, camera=None, background=(0.0, 0.0, 0.0)) -> None:
-    """`background`: linear RGB added where the colour's coverage (its alpha) is short of 1."""
+        normal=None, normal_ms=None, camera=None, background=(0.0, 0.0, 0.0), region=None, full_size=None,
+        image_origin=(0, 0), grid_normal=None) -> None:
+    """Into `fbo` (the size of `region`, the pixels kept: x, y, w, h of the images the AO
+    was computed over, `full_size`; default all of `depth`). `background`: linear RGB added
+    where the colour's coverage (its alpha) is short of 1. `image_origin`: the pixel where
+    `color`, `depth` and `normal` start (they may cover the region alone: a half-res AO's
+    split G-buffer, whose AO-resolution normals are `grid_normal`; composite_half.comp)."""
+    full_size = tuple(full_size or depth.size)
+    region = tuple(int(v) for v in (region or (0, 0, *full_size)))
     upsample = use_ao and ao_scale > 1
     detail = upsample and blur.mode == "detail"
+    if grid_normal is not None and not (detail and computes(lib.ctx) and depth_ms is None and normal is not None):
+        raise ValueError("an AO-resolution G-buffer is composited by composite_half.comp alone")
     textures = {"u_color": color, "u_ao": ao_tex, "u_depth": depth}
     uniforms = {"u_use_ao": 1.0 if use_ao else 0.0, "u_sharpness": float(blur.depth_sharpness),
-                "u_background": tuple(float(c) for c in background)}
+                "u_background": tuple(float(c) for c in background), "u_out_origin": region[:2]}
     samples = 1
     per_sample = upsample and depth_ms is not None and edges is not None
     if per_sample:
@@ -35,24 +49,27 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
         textures["u_normal"] = normal
         if per_sample:
             textures["u_normal_ms"] = normal_ms
-        uniforms.update({**constants.view_uniforms(camera, *depth.size), **constants.detail_uniforms(blur)})
-        if not per_sample and USE_COMPUTE and normal is not None and lib.ctx.version_code >= 430:
-            return _run_blocks(lib, fbo, textures, uniforms, blur, camera)
+        uniforms.update({**constants.view_uniforms(camera, *full_size), **constants.detail_uniforms(blur)})
+        if not per_sample and normal is not None and computes(lib.ctx):
+            if grid_normal is not None:
+                textures["u_grid_normal"] = grid_normal
+            uniforms["u_image_origin"] = tuple(int(v) for v in image_origin)
+            return _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, grid_normal is not None)
     draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0, detail and camera.is_ortho,
-                              pow2_define(blur, detail)), fbo, textures, uniforms)
+                              pow2_define(blur, detail)), fbo, textures, uniforms, viewport=(0, 0, *region[2:]))
 
 
-def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None) -> ProgramSpec:
+def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None,
+              gbuffer_grid: bool = False) -> ProgramSpec:
     return ProgramSpec.make(compute="composite_half.comp", DETAIL_NORMAL_WEIGHT=int(normal_weight),
-                            DETAIL_ORTHO=int(ortho), **(pow2 or {}))
+                            DETAIL_ORTHO=int(ortho), **(pow2 or {}), **({"GBUFFER_GRID": 1} if gbuffer_grid else {}))
 
 
-def _run_blocks(lib, fbo, textures, uniforms, blur, camera) -> None:
-    """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) into
-    `fbo`'s colour target, over its region (fbo.extra: the crop) or all of it."""
-    spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True))
-    region = fbo.extra or (0, 0, fbo.width, fbo.height)
-    values = dict(uniforms, u_region=tuple(int(v) for v in region))
+def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False) -> None:
+    """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) of
+    `region` into `fbo`'s colour target."""
+    spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid)
+    values = dict(uniforms, u_region=region)
     for unit, (name, tex) in enumerate(textures.items()):
         tex.use(location=unit)
         values[name] = unit

@@ -19,16 +19,19 @@ def run(lib, fbo, depth, normal, jitter, ao, hbao, radius, camera, full_size, us
 
 
 def run_slices(lib, fbo, depth, normal, jitter, ao, gtao, technique, radius, camera, full_size,
-               depth2=None) -> None:
+               depth2=None, gbuffer_grid=False) -> None:
     """The kernel of gtao or bitmask (`technique`) with that pass's inputs: `depth` is the depth
     it marches (the bitmask's packed depth when its thickness adapts), `jitter` its jitter,
-    `depth2` the second depth layer the bitmask also reads a step (DUAL_LAYER), or None."""
+    `depth2` the second depth layer the bitmask also reads a step (DUAL_LAYER), or None;
+    `gbuffer_grid`: `normal` is at the AO's resolution, as the bitmask then reads it."""
     w, h = full_size
     pat = constants.slice_pattern(ao, gtao)
     reach = constants.slice_reach(technique, gtao, radius)
     extra = {"LOCKSTEP": 1, **constants.depth_grid_define(technique, ao, gtao)}  # the engines' loop
     if depth2 is not None:
         extra["DUAL_LAYER"] = 1
+    if gbuffer_grid:
+        extra["GBUFFER_GRID"] = 1
     draw_pattern_pass("fetchlimit.frag", constants.pattern_uniforms(pat, reach, camera, w, h),
                       lib, fbo, depth, normal, jitter, pat, _SLICE_READS, camera, True, extra,
                       {"u_depth2": depth2} if depth2 is not None else None)

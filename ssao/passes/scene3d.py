@@ -128,11 +128,18 @@ def batches(scene) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, li
     return pos, colors, uvs, out
 
 
-def spec_for(material, peel: bool = False, *, normals: bool = False, shading: Shading = Shading()) -> ProgramSpec:
+def spec_for(material, peel: bool = False, *, normals: bool = False, shading: Shading = Shading(),
+             gbuffer: bool = False) -> ProgramSpec:
     """The Scene3D program a batch of `material` draws with (None: a scene without materials),
     in a scene with vertex normals or not (`normals`), as `shading` says; with `peel`, its
     second-depth-layer variant (PEEL: glsl/scene3d.frag), which keeps the batch's cut-out so
-    that holes are holes in layer 2 too, and writes only depth and normal (no shading)."""
+    that holes are holes in layer 2 too, and writes only depth and normal (no shading); with
+    `gbuffer`, depth and normal alone (GBUFFER: a half-res AO's G-buffer), with the cut-out."""
+    if gbuffer:
+        cutout = {} if material is None or material.cutoff is None else {"MATERIALS": 1, "ALPHA_CUTOUT": 1}
+        if cutout and material.texture is not None:
+            cutout["TEXTURED"] = 1
+        return ProgramSpec.make(vertex="scene3d.vert", fragment="scene3d.frag", GBUFFER=1, **cutout)
     defines = {"PEEL": 1} if peel else {}
     if normals and not peel:
         defines["VERTEX_NORMALS"] = 1
@@ -184,34 +191,38 @@ class Geometry:
             layout.append((self.buffers[-1], STREAM_FORMATS[name], name))
         self.orders = orders or [DrawOrder(streams["in_position"], tri) for _, tri in groups]
         self.draws, self._textures = [], {}
-        self._layout, self._peel_vaos, self._peel_progs = layout, None, None
+        self._layout, self._variants = layout, {}  # variant -> (its vertex arrays, their programs)
         for (material, tri), order in zip(groups, self.orders):
             ibo = ctx.buffer(reserve=4 * 3 * len(order.triangles))
             vao = self._vertex_array(lib.get(self.spec(material)), ibo)
             self.draws.append((material, vao, ibo, self._texture(material)))
 
-    def spec(self, material, peel: bool = False) -> ProgramSpec:
-        """The program a batch of `material` draws with in this scene."""
-        return spec_for(material, peel, normals=self.normals, shading=self.shading)
+    def spec(self, material, variant: str | None = None) -> ProgramSpec:
+        """The program a batch of `material` draws with in this scene: the colour draw's, or
+        a `variant`'s ("peel", "gbuffer": spec_for)."""
+        return spec_for(material, variant == "peel", normals=self.normals, shading=self.shading,
+                        gbuffer=variant == "gbuffer")
 
     def _vertex_array(self, prog, ibo):
         used = [entry for entry in self._layout if entry[2] in prog]
         return self.ctx.vertex_array(prog, used, index_buffer=ibo, index_element_size=4)
 
-    def peel_vaos(self, lib) -> list:
-        """Per batch, its vertex array for the peel program (spec_for(material, peel=True)) on
-        the same buffers and index order; remade when a shader reload replaces a program."""
-        progs = [lib.get(self.spec(material, peel=True)) for material, _, _, _ in self.draws]
-        if self._peel_progs is None or any(a is not b for a, b in zip(progs, self._peel_progs)):
-            self._release_peel()
-            self._peel_vaos = [self._vertex_array(prog, ibo) for prog, (_, _, ibo, _) in zip(progs, self.draws)]
-            self._peel_progs = progs
-        return self._peel_vaos
+    def vaos(self, lib, variant: str | None = None) -> list:
+        """Per batch, its vertex array: the colour draw's, or one for a `variant`'s program on
+        the same buffers and index order (remade when a shader reload replaces a program)."""
+        if variant is None:
+            return [vao for _, vao, _, _ in self.draws]
+        progs = [lib.get(self.spec(material, variant)) for material, _, _, _ in self.draws]
+        vaos, made_for = self._variants.get(variant, (None, None))
+        if made_for is None or any(a is not b for a, b in zip(progs, made_for)):
+            self._release_variant(variant)
+            vaos = [self._vertex_array(prog, ibo) for prog, (_, _, ibo, _) in zip(progs, self.draws)]
+            self._variants[variant] = (vaos, progs)
+        return vaos
 
-    def _release_peel(self) -> None:
-        for vao in self._peel_vaos or ():
+    def _release_variant(self, variant: str) -> None:
+        for vao in self._variants.pop(variant, ((), None))[0]:
             vao.release()
-        self._peel_vaos, self._peel_progs = None, None
 
     def _texture(self, material) -> dict:
         """The material's textures in GL by unit (the base colour sRGB, the normal map and the
@@ -252,7 +263,8 @@ class Geometry:
             ibo.write(order.indices(view).tobytes())
 
     def release(self) -> None:
-        self._release_peel()
+        for variant in list(self._variants):
+            self._release_variant(variant)
         for _, vao, ibo, _ in self.draws:
             vao.release()
             ibo.release()
@@ -288,27 +300,31 @@ def material_uniforms(material, defines: dict) -> dict:
 
 
 def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, diffuse: bool, ortho: bool,
-        cull: bool = False, peel=None) -> None:
+        cull: bool = False, peel=None, gbuffer: bool = False, viewport=None) -> None:
     """Clear (background: colour 0, depth 0, normal 0) and draw the scene into `fbo`: each
     batch with its program, textures and cut-out; with `cull`, back faces of single-sided
     materials are culled. `peel` = (layer 1's resolved depth texture, relative epsilon) draws
     the second depth layer instead, with the batches' peel programs and no culling (a back
-    face behind layer 1 is what it looks for): attachment 1 gets the depth, negated on back
-    faces, 2 the normal with the facing in w, and 0 a colour nobody reads."""
+    face behind layer 1 is what it looks for): attachment 0 gets the depth, negated on back
+    faces, 1 the normal with the facing in w. `gbuffer`: depth (attachment 0) and normal (1)
+    alone, culled as the colour draw is (the AO-resolution G-buffer of a half-res AO)."""
     import moderngl
 
     ctx = lib.ctx
     fbo.use()
     fbo.viewport = (0, 0, fbo.width, fbo.height)
     fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+    if viewport is not None:
+        fbo.viewport = viewport
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.front_face = "ccw"
     ctx.cull_face = "back"
-    vaos = geometry.peel_vaos(lib) if peel is not None else [vao for _, vao, _, _ in geometry.draws]
+    variant = "peel" if peel is not None else "gbuffer" if gbuffer else None
+    vaos = geometry.vaos(lib, variant)
     if peel is not None:
         peel[0].use(location=UNIT_PEEL)
     for (material, _, _, textures), vao in zip(geometry.draws, vaos):
-        spec = geometry.spec(material, peel=peel is not None)
+        spec = geometry.spec(material, variant)
         values = {
             "u_model_view": tuple(np.asarray(model_view, dtype="f4").T.flatten()),
             "u_projection": tuple(np.asarray(projection, dtype="f4").T.flatten()),
@@ -319,7 +335,7 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
             values.update({"u_peel_depth": UNIT_PEEL, "u_peel_epsilon": float(peel[1])})
         values.update(material_uniforms(material, dict(spec.defines)))
         for unit, texture in textures.items():
-            if unit == UNIT_BASE or peel is None:
+            if unit == UNIT_BASE or variant is None:
                 texture.use(unit)
         lib.set_uniforms(spec, values)
         if cull and peel is None and material is not None and not material.double_sided:
