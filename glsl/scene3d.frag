@@ -8,8 +8,12 @@
 // BAKED_AO_OUT (a fourth target gets 1 - the baked occlusion), AO_MAPPED_NORMAL (the normal
 // buffer gets the shading normal instead: for measurements, see QUALITY.md), GBUFFER (depth
 // and normal alone, at locations 0 and 1, no shading: the AO-resolution G-buffer of a half-res
-// AO; the peel, PEEL, writes the same two).
+// bitmask, whose depth is its march depth, with the slab factor packed in as
+// glsl/thickness.frag would from these buffers; the peel, PEEL, writes the same two).
 #include "common/shading.glsl"
+#ifdef GBUFFER
+#include "common/slab.glsl"
+#endif
 in vec3 v_eye;
 uniform float u_diffuse;   // 1: shaded base colour ("Show Diffuse"); 0: uniform white
 uniform float u_ortho;
@@ -75,7 +79,14 @@ void main() {
 #ifdef ALPHA_CUTOUT
     alpha_cutout(base_color().a);
 #endif
+#ifdef GBUFFER
+    // |cos| of the angle between the view ray (orthographic: the view axis) and the normal as
+    // the normal buffer stores it (8-bit: what the prepass would read), so the same level
+    vec3 nq = normalize(round(n * 127.0));
+    o_depth = slab_depth(-v_eye.z, u_ortho > 0.5 ? abs(nq.z) : abs(dot(nq, normalize(v_eye))));
+#else
     o_depth = -v_eye.z;
+#endif
     o_normal = vec4(n, 1.0);
 #ifdef PEEL
     float facing = gl_FrontFacing ? 1.0 : -1.0;

@@ -58,6 +58,7 @@ class AOStage:
         self._key = None
         self._jitter = None
         self._jitter_key = None
+        self._march_depth = None
 
     def _targets(self, size, aosize, blursize, edges: bool, full_copy: bool, bent: bool = False,
                  slab=None, normals: bool = False):
@@ -118,7 +119,8 @@ class AOStage:
         the caller reads (a guard band); the passes then run on what those need alone.
         `full_size` (w, h): `depth` and `normal` are an AO-resolution G-buffer of a w x h image
         (texel c the surface at pixel 2c: the pipeline's, where ao_gbuffer says so), which the
-        half-res bitmask that marches its own grid reads at every step (GBUFFER_GRID)."""
+        half-res bitmask that marches its own grid reads at every step (GBUFFER_GRID); its
+        depth has the slab factor packed in already (glsl/common/slab.glsl: no prepass)."""
         lib = self.lib
         size = tuple(full_size or depth.size)
         gbuffer_grid = full_size is not None
@@ -138,7 +140,8 @@ class AOStage:
             raise ValueError("an AO-resolution G-buffer feeds the half-res bitmask on its own grid alone")
         t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges,
                           ao_res_blur and settings.blur.enabled and full_size_blur, bent_normals,
-                          (aosize if grid else size) if slab else None, rebuild)
+                          (aosize if grid else size) if slab and not gbuffer_grid else None, rebuild)
+        self._march_depth = depth if gbuffer_grid else t.get("slab")
         if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
             timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
             normal, use_normals = t["normal"], True
@@ -158,8 +161,8 @@ class AOStage:
             timed("gtao", lambda: gtao_pass.run(lib, ao_fbo, depth, normal, jitter, ao, settings.gtao, radius,
                                                 camera, size, bent_normals))
         elif ao.technique == "bitmask":
-            march_depth = depth
-            if slab:
+            march_depth = depth  # an AO-resolution G-buffer's depth is the prepass's output already
+            if slab and not gbuffer_grid:
                 timed("thickness", lambda: thickness_pass.run(lib, t["fbo_slab"], depth, normal, camera, size,
                                                                   2 if grid else 1, gbuffer_grid))
                 march_depth = t["slab"]
@@ -211,8 +214,9 @@ class AOStage:
 
     @property
     def march_depth(self):
-        """The last run's bitmask march depth (the thickness prepass's output), or None."""
-        return self._t.get("slab")
+        """The last run's bitmask march depth (the thickness prepass's output, or the
+        AO-resolution G-buffer's depth), or None."""
+        return self._march_depth
 
     @property
     def bent(self):
@@ -222,7 +226,7 @@ class AOStage:
     def _release_targets(self):
         for obj in self._t.values():
             obj.release()
-        self._t, self._key = {}, None
+        self._t, self._key, self._march_depth = {}, None, None
 
     def release(self) -> None:
         self._release_targets()

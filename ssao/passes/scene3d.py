@@ -9,6 +9,7 @@ depth and normals alike (and from the AO). A scene with vertex normals shades it
 them (VERTEX_NORMALS); the normal buffer stays the triangles' own (glsl/common/shading.glsl)."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -306,14 +307,17 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
     materials are culled. `peel` = (layer 1's resolved depth texture, relative epsilon) draws
     the second depth layer instead, with the batches' peel programs and no culling (a back
     face behind layer 1 is what it looks for): attachment 0 gets the depth, negated on back
-    faces, 1 the normal with the facing in w. `gbuffer`: depth (attachment 0) and normal (1)
-    alone, culled as the colour draw is (the AO-resolution G-buffer of a half-res AO)."""
+    faces, 1 the normal with the facing in w. `gbuffer`: the march depth with the slab factor
+    (attachment 0, background -inf) and the normal (1) alone, culled as the colour draw is (the
+    AO-resolution G-buffer of a half-res bitmask, which then skips its thickness prepass).
+    `viewport`: where the image lies in `fbo` (default all of it)."""
     import moderngl
 
     ctx = lib.ctx
     fbo.use()
     fbo.viewport = (0, 0, fbo.width, fbo.height)
-    fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+    # the G-buffer's background depth is the march's -inf (common/slab.glsl); the normals clamp it
+    fbo.clear(-math.inf if gbuffer else 0.0, 0.0, 0.0, 0.0, depth=1.0)
     if viewport is not None:
         fbo.viewport = viewport
     ctx.enable(moderngl.DEPTH_TEST)
