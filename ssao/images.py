@@ -327,6 +327,12 @@ def _source_date(path: str, epoch: str | None = None) -> str | None:
         return None
 
 
+# libpng's "up" row filter alone at zlib level 4, instead of its default (every filter tried on
+# every row, level 6): on ssao's renders 1600x1200, 3 to 4x faster to write and 5 to 7 %
+# smaller (BENCHMARKS.md, issue 21: the PNG). The pixels are the same, of course.
+PNG_ATTRIBUTES = {"png:filter": 0x20, "png:compressionLevel": 4}  # PNG_FILTER_UP
+
+
 def _write_oiio(tmp: str, pixels: np.ndarray, oiio_type: str, names: Sequence[str], target: str,
                 epoch: str | None = None) -> None:
     height, width, nchannels = pixels.shape
@@ -336,6 +342,9 @@ def _write_oiio(tmp: str, pixels: np.ndarray, oiio_type: str, names: Sequence[st
     spec.attribute("oiio:UnassociatedAlpha", 1)
     if oiio_type == "float":
         spec.attribute("compression", "zip")
+    if _extension(tmp) == ".png":
+        for name, value in PNG_ATTRIBUTES.items():
+            spec.attribute(name, value)
     stamp = _source_date(tmp, epoch)
     if stamp:
         spec.attribute("DateTime", stamp)

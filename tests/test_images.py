@@ -33,6 +33,36 @@ def _leftovers(folder):
 # -- round trips -------------------------------------------------------------
 
 
+def _png_rows(path):
+    """A PNG's filter byte of every row and its zlib stream's level field (FLEVEL)."""
+    import struct
+    import zlib
+
+    data, pos, idat, width, channels = path.read_bytes(), 8, b"", 0, 0
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        if kind == b"IHDR":
+            width, channels = struct.unpack(">I", body[:4])[0], {0: 1, 2: 3, 4: 2, 6: 4}[body[9]]
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    raw = zlib.decompress(idat)
+    stride = 1 + width * channels
+    return {raw[i] for i in range(0, len(raw), stride)}, idat[1] >> 6
+
+
+@pytest.mark.parametrize("channels", [1, 3, 4])
+def test_png_rows_use_the_up_filter_at_a_fast_level(tmp_path, channels):
+    # the writer's choice for speed (images.PNG_ATTRIBUTES): every row filtered "up" (2), zlib
+    # level 4 (FLEVEL 1: "fast"); the pixels are as always
+    img = np.random.default_rng(1).random((40, 50, channels)).astype(np.float32)
+    path = tmp_path / "a.png"
+    images.write_image(path, img[..., 0] if channels == 1 else img)
+    assert _png_rows(path) == ({2}, 1)
+    np.testing.assert_allclose(images.read_image(path).reshape(img.shape), np.round(img * 255) / 255, atol=1e-7)
+
+
 def test_png_round_trip_is_8bit_rounded(tmp_path, rgb):
     path = tmp_path / "a.png"
     images.write_image(path, rgb)
