@@ -13,7 +13,7 @@ SIZE_DEFAULT = "400x300"
 
 def builtin_summary() -> tuple[int, str]:
     """(how many, their labels) of the built-in candidates, for the help: from the table itself."""
-    from ssao.compare import CANDIDATES
+    from ssao.candidates import CANDIDATES
 
     return len(CANDIDATES), ", ".join(label for _, label, _ in CANDIDATES)
 

@@ -107,9 +107,18 @@ def _quiet_stdout() -> None:
         pass
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from ssao.version import ssao_version
+class _Version(argparse.Action):
+    """--version: the installed version, looked up only when asked (importlib.metadata is slow
+    to import, and every command would pay for it)."""
 
+    def __call__(self, parser, namespace, values, option_string=None):
+        from ssao.version import ssao_version
+
+        print(f"ssao {ssao_version()}")
+        parser.exit()
+
+
+def build_parser() -> argparse.ArgumentParser:
     from . import completion_cmd, diff_cmd, info_cmd, render_cmd, scenes_cmd, version_cmd
 
     parser = _Parser(
@@ -118,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true",
                         help="show the traceback of an internal error (anywhere on the command line)")
-    parser.add_argument("--version", action="version", version=f"ssao {ssao_version()}",
+    parser.add_argument("--version", action=_Version, nargs=0,
                         help="print ssao's version and exit (`ssao version`: with the GL renderer)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for mod in (render_cmd, info_cmd, scenes_cmd, diff_cmd, version_cmd, completion_cmd):

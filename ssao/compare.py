@@ -13,16 +13,7 @@ import numpy as np
 
 from .errors import UserError
 from .reference import ReferenceResult, reference_for
-from .settings import SLICE_QUALITIES
-
-# (key, label, flat setting overrides): the candidates, in sheet order.
-CANDIDATES = (
-    ("hbao-low", "HBAO low", {"technique": "hbao", "quality": "low"}),
-    ("hbao-normal", "HBAO normal", {"technique": "hbao", "quality": "normal"}),
-    ("hbao-high", "HBAO high", {"technique": "hbao", "quality": "high"}),
-    ("raymarch", "ray-march", {"technique": "raymarch"}),
-) + tuple((f"{t}-{q}", f"{label} {q}", {"technique": t, "quality": q})
-          for t, label in (("gtao", "GTAO"), ("bitmask", "bitmask")) for q in SLICE_QUALITIES)
+from .candidates import CANDIDATES  # noqa: F401  (the table, re-exported)
 NON_AO_PASSES = ("scene3d", "scene3d_ao", "resolve", "composite")  # an AO time is everything else (AO, blur, edges...)
 DEPTH_TOLERANCE = 1e-3   # relative: "the same surface"
 HEATMAP_MAX = 0.5        # |candidate - truth| shown from 0 (black) to this (white-yellow)

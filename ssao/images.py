@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import secrets
 import stat
 import sys
 import tempfile
@@ -301,7 +300,7 @@ def png_pixels(array: np.ndarray) -> np.ndarray:
 def _temp_path(folder: str, name: str, ext: str) -> str:
     """Reserve a fresh hidden temp file next to the target (O_EXCL)."""
     for _ in range(100):
-        tmp = os.path.join(folder, f".{name}.{secrets.token_hex(6)}.tmp{ext}")
+        tmp = os.path.join(folder, f".{name}.{os.urandom(6).hex()}.tmp{ext}")
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         except FileExistsError:

@@ -180,3 +180,16 @@ def test_version_without_a_gl_driver_still_answers(cli, monkeypatch):
     rc, out, err = cli("version")
     assert rc == 0 and err == "" and out.startswith("ssao ")
     assert "gl            unavailable: no GL driver: install libegl1" in out
+
+
+def test_a_plain_render_imports_only_what_it_uses(tmp_path):
+    """A command-line render pays for every module it imports (BENCHMARKS.md, issue 21: ssao
+    render end to end): none of these are needed to render a bundled scene to a PNG."""
+    unused = ("importlib.metadata", "PIL", "numpy.ma", "ssao.compare", "ssao.reference",
+              "xml.etree.ElementTree", "zipfile")
+    code = ("import sys\nfrom ssao.cli.main import main\n"
+            f"code = main(['render', 'room', '--size', '32x24', '-o', {str(tmp_path / 'r.png')!r}])\n"
+            f"print(code, sorted(m for m in {unused!r} if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "0 []", r.stdout

@@ -176,7 +176,8 @@ class Reader(Checker):
             if id(keys) in done:  # instances and nodes sharing a mesh share its keys
                 mn.look = mn.look.with_material(done[id(keys)])
                 continue
-            uniq = np.unique(keys)
+            # np.unique imports numpy.ma (20 ms); the keys are small integers from -1
+            uniq = np.flatnonzero(np.bincount(keys.astype(np.int64) + 1)) - 1
             for k in uniq.tolist():
                 if k not in where:
                     where[k] = len(table)
