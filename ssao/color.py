@@ -46,13 +46,40 @@ def _table() -> np.ndarray:
     return _TABLE
 
 
-def encode_srgb(linear: np.ndarray) -> np.ndarray:
-    """Linear [0, 1] values to sRGB-encoded ones (IEC 61966-2-1), float32, within 1e-4;
-    out-of-range values are clipped first (NaN becomes 0)."""
+def _index(linear: np.ndarray) -> np.ndarray:
     x = np.nan_to_num(np.asarray(linear, dtype=np.float32), nan=0.0)
     np.clip(x, 0.0, 1.0, out=x)
     x += np.float32(0.0)  # -0.0 to +0.0: its sign bit would index past the table
-    return _table()[x.view(np.uint32) >> _DROP]
+    return x.view(np.uint32) >> _DROP
+
+
+def encode_srgb(linear: np.ndarray) -> np.ndarray:
+    """Linear [0, 1] values to sRGB-encoded ones (IEC 61966-2-1), float32, within 1e-4;
+    out-of-range values are clipped first (NaN becomes 0)."""
+    return _table()[_index(linear)]
+
+
+def quantize8(values: np.ndarray) -> np.ndarray:
+    """[0, 1] values as an 8-bit file stores them: round(v * 255), clipped, NaN 0 (what
+    ssao.images writes for a float array)."""
+    v = np.asarray(values, dtype=np.float64)
+    v = np.clip(v, 0.0, 1.0)
+    v *= 255.0
+    np.rint(v, out=v)
+    v[np.isnan(v)] = 0.0
+    return v.astype(np.uint8)
+
+
+_TABLE8: np.ndarray | None = None
+
+
+def encode_srgb8(linear: np.ndarray) -> np.ndarray:
+    """quantize8(encode_srgb(linear)), the same bytes, by one look-up in a table of them
+    (a 1600x1200 picture: no float64 pass)."""
+    global _TABLE8
+    if _TABLE8 is None:
+        _TABLE8 = quantize8(_table())
+    return _TABLE8[_index(linear)]
 
 
 @dataclass(frozen=True)
@@ -74,6 +101,11 @@ def _names() -> dict[str, str]:
     return ImageColor.colormap
 
 
+# CSS's own values of the two commonest names, so that the default needs no colour table
+# (Pillow's takes 20 ms to import).
+_BASIC = {"black": (0, 0, 0), "white": (255, 255, 255)}
+
+
 def parse_background(text) -> Background:
     """`#rrggbb` (or `#rgb`), a CSS colour name (`white`, `steelblue`...; case ignored), or
     `transparent`. Raises UserError with one line naming the forms."""
@@ -90,6 +122,8 @@ def parse_background(text) -> Background:
             digits = "".join(d + d for d in digits)
         if len(digits) == 6 and all(d in "0123456789abcdef" for d in digits):
             rgb = tuple(int(digits[k:k + 2], 16) for k in (0, 2, 4))
+    elif t in _BASIC:
+        rgb = _BASIC[t]
     elif t in _names():
         from PIL import ImageColor
 
@@ -102,18 +136,22 @@ def parse_background(text) -> Background:
     return Background(tuple(float(v) for v in lin), False)
 
 
-def display_pixels(rgb: np.ndarray, alpha: np.ndarray | None, *, linear_file: bool) -> np.ndarray:
+def display_pixels(rgb: np.ndarray, alpha: np.ndarray | None, *, linear_file: bool,
+                   eight_bit: bool = False) -> np.ndarray:
     """The picture as a file stores it, from the composite's linear `rgb` (premultiplied by
     the coverage `alpha`; None: opaque). Float files: linear, RGBA premultiplied (OpenEXR's
     convention). 8/16-bit files: sRGB-encoded, RGBA with straight alpha (PNG's), so a viewer's
-    `over` gives the edge its colour at its coverage, without a dark fringe."""
+    `over` gives the edge its colour at its coverage, without a dark fringe; `eight_bit`: as
+    the 8-bit file's bytes (uint8), else as floats in [0, 1]."""
     if linear_file:
         if alpha is None:
             return rgb
         return np.concatenate([rgb, alpha[..., None]], axis=2).astype(np.float32)
+    encode = encode_srgb8 if eight_bit else encode_srgb
     if alpha is None:
-        return encode_srgb(rgb)
+        return encode(rgb)
     a = alpha[..., None].astype(np.float32)
     with np.errstate(divide="ignore", invalid="ignore"):
         straight = np.where(a > 0.0, rgb / np.maximum(a, np.float32(1e-30)), np.float32(0.0))
-    return np.concatenate([encode_srgb(straight), np.clip(a, 0.0, 1.0)], axis=2)
+    a = np.clip(a, 0.0, 1.0)
+    return np.concatenate([encode(straight), quantize8(a) if eight_bit else a], axis=2)

@@ -17,10 +17,12 @@ def is_float_file(path) -> bool:
 
 def picture(frame, rgb: np.ndarray, settings, path=None) -> np.ndarray:
     """`rgb` (the composite or the Scene3D colour, linear, over the background) as `path`'s
-    format stores a picture (None: as a PNG, which `ssao view` shows)."""
+    format stores a picture (None: as a PNG, which `ssao view` shows): a PNG's as its 8-bit
+    bytes (uint8), the others as floats."""
     transparent = settings is not None and settings.background_color.transparent
     alpha = frame.alpha if transparent else None
-    return display_pixels(rgb, alpha, linear_file=is_float_file(path))
+    return display_pixels(rgb, alpha, linear_file=is_float_file(path),
+                          eight_bit=path is None or str(path).lower().endswith(".png"))
 
 
 def depth_display(depth: np.ndarray) -> np.ndarray:

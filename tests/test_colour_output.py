@@ -62,8 +62,27 @@ def test_srgb_encode_inverts_the_decode():
     assert np.array_equal(back, np.arange(256))
 
 
+def test_the_8_bit_encode_gives_the_bytes_of_the_float_encode_as_a_png_stores_them():
+    from ssao.color import display_pixels, encode_srgb8
+    from ssao.images import png_pixels
+
+    rng = np.random.default_rng(3)
+    special = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, -1.0, 2.0, 1.0, 1e-30, 0.0031308, 0.5], np.float32)
+    # every table bucket's two ends, and random values
+    edges = (np.arange(0, 0x3F800 + 1, dtype=np.uint32) << 12)
+    x = np.concatenate([special, edges.view(np.float32), (edges | 0xFFF).view(np.float32),
+                        rng.random(100_000, dtype=np.float32)])
+    assert np.array_equal(encode_srgb8(x), png_pixels(encode_srgb(x)[:, None]).reshape(-1))
+    rgb, alpha = rng.random((7, 9, 3), dtype=np.float32), rng.random((7, 9), dtype=np.float32)
+    alpha[0, :3] = (0.0, 1.0, 0.5)
+    for a in (None, alpha):
+        eight = display_pixels(rgb, a, linear_file=False, eight_bit=True)
+        assert eight.dtype == np.uint8 and np.array_equal(eight, png_pixels(display_pixels(rgb, a, linear_file=False)))
+
+
 @pytest.mark.parametrize("text, rgb", [("white", (255, 255, 255)), ("#000000", (0, 0, 0)), ("#FF8000", (255, 128, 0)),
-                                       ("#f80", (255, 136, 0)), ("SteelBlue", (70, 130, 180))])
+                                       ("#f80", (255, 136, 0)), ("SteelBlue", (70, 130, 180)), ("BLACK", (0, 0, 0)),
+                                       (" white ", (255, 255, 255)), ("gray", (128, 128, 128))])
 def test_background_colours_parse(text, rgb):
     bg = parse_background(text)
     assert not bg.transparent
