@@ -19,6 +19,10 @@
 // texel of u_ao: where each tap's AO was computed), GBUFFER_GRID (with AO_RES: u_normal at the
 // AO's resolution, common/view.glsl's gbuffer_texel).
 uniform sampler2D u_ao;        // RG: AO, its depth (0 = background)
+// Under a guard band the AO stage's targets hold only the region its later passes read
+// (ao_stage.pass_regions): their texel 0 is this texel of the grid they belong to (0: all).
+uniform ivec2 u_ao_origin;     // of u_ao, in its grid (the AO's; full res for AO_SHIFT 0)
+uniform ivec2 u_out_origin;    // of the output, in the grid blurred
 uniform sampler2D u_depth;     // full-res linear depth (resolved); unused with AO_RES
 uniform ivec2 u_direction;     // (1, 0) or (0, 1)
 uniform float u_sharpness;
@@ -38,14 +42,17 @@ uniform sampler2DMS u_normal_ms;
 
 layout(location = 0) out vec2 o_ao;
 
-// The taps (first, last) of grid pixel p, clipped to the image; none for background (AO 1).
+// The taps (first, last) of grid pixel p, clipped to the grid's texels [g.xy, g.zw) (the
+// image, or the region of it that u_ao holds: every tap of a pixel the output keeps is in it,
+// so only the image's own edges clip); none for background (AO 1).
 // A loop bound rather than a continue or an early return: llvmpipe runs masked-off code for
 // every pixel of a block, but leaves a loop once no pixel of the block needs another pass.
-ivec2 tap_range(ivec2 p, float zc, ivec2 size) {
+ivec2 tap_range(ivec2 p, float zc, ivec4 g) {
     int along = u_direction.x != 0 ? p.x : p.y;
-    int extent = u_direction.x != 0 ? size.x : size.y;
-    int first = max(-KERNEL_RADIUS, -along);
-    return ivec2(first, zc > 0.0 ? min(KERNEL_RADIUS, extent - 1 - along) : first - 1);
+    int start = u_direction.x != 0 ? g.x : g.y;
+    int end = u_direction.x != 0 ? g.z : g.w;
+    int first = max(-KERNEL_RADIUS, start - along);
+    return ivec2(first, zc > 0.0 ? min(KERNEL_RADIUS, end - 1 - along) : first - 1);
 }
 
 #if DETAIL
@@ -53,20 +60,21 @@ ivec2 tap_range(ivec2 p, float zc, ivec2 size) {
 ivec2 source_pixel(ivec2 a) { return min(a << TEXEL_SHIFT, u_full_size - 1); }
 
 // The blur of grid pixel p for a centre at full-res pixel pc, depth zc, normal Nc.
-float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec2 size, ivec2 ao_size) {
+// `grid`: the blurred grid's texels [xy, zw); `box`: u_ao's, in its own grid.
+float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec4 grid, ivec4 box) {
     DetailPlane pl = detail_plane(ray_coefficients(), Nc, u_sharpness / zc, pc, zc);
 #if DETAIL_NORMAL_WEIGHT
     vec3 nc = detail_gl(Nc);
 #endif
     float falloff = u_falloff;  // a local: uniforms read in a loop cost llvmpipe more
     float sum = 0.0, wsum = 0.0;
-    ivec2 taps = tap_range(p, zc, size);
+    ivec2 taps = tap_range(p, zc, grid);
     // Constant bounds, unrolled: the taps' fetch-to-weight chains overlap (13 % less than a
     // per-pixel trip count here, BENCHMARKS.md); a tap outside tap_range reads a clamped texel
     // and gets no weight.
     for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
-        ivec2 a = clamp((p + u_direction * r) >> AO_SHIFT, ivec2(0), ao_size - 1);
-        vec2 t = texelFetch(u_ao, a, 0).rg;
+        ivec2 a = clamp((p + u_direction * r) >> AO_SHIFT, box.xy, box.zw - 1);
+        vec2 t = texelFetch(u_ao, a - u_ao_origin, 0).rg;
         t.y = r >= taps.x && r <= taps.y ? t.y : 0.0;
         ivec2 q = source_pixel(a);
         float x = detail_plane_x(pl, q, t.y);
@@ -99,12 +107,12 @@ vec3 centre_normal(ivec2 pc, float zc) {
 }
 #endif
 
-float blur_at(ivec2 p, float zc, ivec2 size, ivec2 ao_size) {
+float blur_at(ivec2 p, float zc, ivec4 grid, ivec4 box) {
     float k = u_sharpness / zc;
     float sum = 0.0, wsum = 0.0;
-    ivec2 taps = tap_range(p, zc, size);
+    ivec2 taps = tap_range(p, zc, grid);
     for (int r = taps.x; r <= taps.y; ++r) {
-        vec2 t = texelFetch(u_ao, min((p + u_direction * r) >> AO_SHIFT, ao_size - 1), 0).rg;
+        vec2 t = texelFetch(u_ao, min((p + u_direction * r) >> AO_SHIFT, box.zw - 1) - u_ao_origin, 0).rg;
         float dz = (t.y - zc) * k;
         // Background taps (depth 0) get no weight.
         float w = t.y > 0.0 ? exp2(-float(r * r) * u_falloff - dz * dz) : 0.0;
@@ -115,18 +123,18 @@ float blur_at(ivec2 p, float zc, ivec2 size, ivec2 ao_size) {
 }
 
 void main() {
-    ivec2 ao_size = textureSize(u_ao, 0);
-    ivec2 p = ivec2(gl_FragCoord.xy);
+    ivec4 box = ivec4(u_ao_origin, u_ao_origin + textureSize(u_ao, 0));
+    ivec2 p = ivec2(gl_FragCoord.xy) + u_out_origin;
 #if AO_RES
-    float zc = texelFetch(u_ao, p, 0).g;
+    float zc = texelFetch(u_ao, p - u_ao_origin, 0).g;
 #if DETAIL
     ivec2 pc = source_pixel(p);
-    o_ao = vec2(blur_detail(p, pc, zc, centre_normal(pc, zc), ao_size, ao_size), zc);
+    o_ao = vec2(blur_detail(p, pc, zc, centre_normal(pc, zc), box, box), zc);
 #else
-    o_ao = vec2(blur_at(p, zc, ao_size, ao_size), zc);
+    o_ao = vec2(blur_at(p, zc, box, box), zc);
 #endif
 #else
-    ivec2 size = textureSize(u_depth, 0);
+    ivec4 size = ivec4(0, 0, textureSize(u_depth, 0));
     float zc = texelFetch(u_depth, p, 0).r;
 #if MSAA_SAMPLES > 1
     if (texelFetch(u_edges, p, 0).r > 0.5) {
@@ -134,9 +142,9 @@ void main() {
         for (int i = 0; i < MSAA_SAMPLES; ++i) {
 #if DETAIL
             float zi = texelFetch(u_depth_ms, p, i).r;
-            acc += blur_detail(p, p, zi, to_pd_normal(texelFetch(u_normal_ms, p, i).xyz), size, ao_size);
+            acc += blur_detail(p, p, zi, to_pd_normal(texelFetch(u_normal_ms, p, i).xyz), size, box);
 #else
-            acc += blur_at(p, texelFetch(u_depth_ms, p, i).r, size, ao_size);
+            acc += blur_at(p, texelFetch(u_depth_ms, p, i).r, size, box);
 #endif
         }
         o_ao = vec2(acc / float(MSAA_SAMPLES), zc);
@@ -144,9 +152,9 @@ void main() {
     }
 #endif
 #if DETAIL
-    o_ao = vec2(blur_detail(p, p, zc, centre_normal(p, zc), size, ao_size), zc);
+    o_ao = vec2(blur_detail(p, p, zc, centre_normal(p, zc), size, box), zc);
 #else
-    o_ao = vec2(blur_at(p, zc, size, ao_size), zc);
+    o_ao = vec2(blur_at(p, zc, size, box), zc);
 #endif
 #endif
 }

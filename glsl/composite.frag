@@ -56,7 +56,7 @@ void main() {
     float ao = upsample_ao(u_ao, p, texelFetch(u_depth, p, 0).r);
 #endif
 #else
-    float ao = texelFetch(u_ao, p, 0).r;
+    float ao = texelFetch(u_ao, p - u_ao_origin, 0).r;
 #endif
     ao = mix(1.0, ao, u_use_ao);
     vec4 c = texelFetch(u_color, p, 0);  // premultiplied by the coverage

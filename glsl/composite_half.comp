@@ -22,7 +22,7 @@ uniform float u_use_ao;
 uniform vec3 u_background;  // linear; where the coverage (the colour's alpha) is short of 1
 uniform ivec4 u_region;      // the full-res pixels to write (x, y, w, h; x and y even)
 uniform ivec2 u_image_origin;  // pixel of u_color, u_depth and u_normal's texel 0
-uniform ivec2 u_out_origin;    // pixel of u_out's texel 0
+uniform ivec2 u_out_origin;    // pixel of u_out's texel 0 (u_ao's: common/upsample.glsl's u_ao_origin)
 layout(rgba32f, binding = 0) uniform writeonly image2D u_out;  // RGB colour x AO, A the AO
 #ifdef GBUFFER_GRID
 uniform sampler2D u_grid_normal;  // the AO texels' normals: texel c that of pixel 2c
@@ -76,15 +76,15 @@ void main() {
     ivec2 c = ivec2(gl_GlobalInvocationID.xy) + (u_region.xy >> 1);
     ivec2 lo = u_region.xy, hi = u_region.xy + u_region.zw;  // [lo, hi) of the pixels
     if (any(greaterThanEqual(2 * c, hi))) return;
-    ivec2 size = textureSize(u_ao, 0);
+    ivec2 end = u_ao_origin + textureSize(u_ao, 0);  // u_ao holds the AO texels [u_ao_origin, end)
     // The 2x2 texels from c, in common/upsample.glsl's order: (0,1) (1,1) (1,0) (0,0).
     const ivec2 OFF[4] = ivec2[4](ivec2(0, 1), ivec2(1, 1), ivec2(1, 0), ivec2(0, 0));
     vec4 a, d;
     ivec2 q[4];
     vec3 nq[4];
     for (int i = 0; i < 4; ++i) {
-        ivec2 t = min(c + OFF[i], size - 1);  // clamped as the gather is
-        vec2 v = texelFetch(u_ao, t, 0).rg;
+        ivec2 t = min(c + OFF[i], end - 1);  // clamped as the gather is
+        vec2 v = texelFetch(u_ao, t - u_ao_origin, 0).rg;
         a[i] = v.x;
         d[i] = v.y;
         q[i] = min(t * 2, u_full_size - 1);

@@ -49,8 +49,11 @@ bool dual_layer_hit(vec3 P, vec3 X, ivec2 q, float lo, float hi) {
 }
 #endif
 
+uniform ivec2 u_out_origin;  // the AO pixel of the output's texel 0 (a guard band's region; 0: all)
+
 void main() {
-    ivec2 p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
+    ivec2 c = ivec2(gl_FragCoord.xy) + u_out_origin;
+    ivec2 p = min(c * u_ao_scale, u_full_size - 1);
     float z = fetch_depth(u_depth, p);
     if (z <= 0.0) { o_ao = vec2(1.0, 0.0); return; }
     vec3 P = view_pos(vec2(p), z);
@@ -58,7 +61,7 @@ void main() {
     vec3 T = normalize(abs(N.x) < 0.9 ? cross(N, vec3(1, 0, 0)) : cross(N, vec3(0, 1, 0)));
     vec3 B = cross(N, T);
 
-    vec4 rnd = texelFetch(u_jitter, ivec2(gl_FragCoord.xy) % textureSize(u_jitter, 0), 0);
+    vec4 rnd = texelFetch(u_jitter, c % textureSize(u_jitter, 0), 0);
     float step_len = u_radius / float(NUM_STEPS);
     float occlusion = 0.0;
     for (int d = 0; d < NUM_DIRECTIONS; ++d) {

@@ -60,18 +60,28 @@ class AOStage:
         self._jitter_key = None
         self._march_depth = None
 
-    def _targets(self, size, aosize, blursize, edges: bool, full_copy: bool, bent: bool = False,
-                 slab=None, normals: bool = False):
-        """`slab`: None, or the size of the bitmask's thickness prepass target."""
-        key = (size, aosize, blursize, edges, full_copy, bent, slab, normals)
+    def _targets(self, size, boxes: dict, edges: bool, full_copy: bool, bent: bool = False,
+                 slab=None, normals: bool = False, blur: bool = True):
+        """`boxes`: the texels (x, y, w, h) the raw AO ("ao"), the blur's X pass ("blur_x") and
+        its output ("blur_y") hold in their grids (all of it, or under a guard band what the
+        later passes read: pass_regions): each target is that big, `texture.extra` its (x, y)
+        (passes.common.origin). `slab`: None, or the size of the bitmask's thickness prepass
+        target. `blur`: whether the blur's targets are needed."""
+        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur)
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
-            # RG32F: (AO, the depth it belongs to), read by the blur in one fetch.
-            t["ao_raw"] = c.texture(aosize, 2, dtype="f4")
-            t["ao_tmp"] = c.texture(blursize, 2, dtype="f4")
-            t["ao_blur"] = c.texture(blursize, 2, dtype="f4")
-            names = ["ao_raw", "ao_tmp", "ao_blur"]
+
+            def region(box):  # RG32F: (AO, the depth it belongs to), read by the blur in one fetch
+                tex = c.texture(box[2:], 2, dtype="f4")
+                tex.extra = tuple(box[:2])
+                return tex
+
+            t["ao_raw"] = region(boxes["ao"])
+            names = ["ao_raw"]
+            if blur:
+                t["ao_tmp"], t["ao_blur"] = region(boxes["blur_x"]), region(boxes["blur_y"])
+                names += ["ao_tmp", "ao_blur"]
             if full_copy:  # blurred at the AO's resolution, upsampled for the caller
                 t["ao_full"] = c.texture(size, 2, dtype="f4")
                 names.append("ao_full")
@@ -87,7 +97,8 @@ class AOStage:
                 t["normal"].filter = (0x2600, 0x2600)  # GL_NEAREST
                 t["fbo_normal"] = c.framebuffer([t["normal"]])
             if bent:  # the AO pass's second output, unblurred, at the AO's resolution
-                t["bent"] = c.texture(aosize, 4, dtype="f4")
+                t["bent"] = c.texture(boxes["ao"][2:], 4, dtype="f4")
+                t["bent"].extra = t["ao_raw"].extra
                 t["fbo_ao_raw_bent"] = c.framebuffer([t["ao_raw"], t["bent"]])
             if edges:
                 t["edges"] = c.texture(size, 1, dtype="f1")
@@ -138,22 +149,23 @@ class AOStage:
         if gbuffer_grid and (not grid or rebuild or use_edges or full_size_blur or layer2 is not None
                              or (settings.blur.enabled and not ao_res_blur)):
             raise ValueError("an AO-resolution G-buffer feeds the half-res bitmask on its own grid alone")
-        t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges,
-                          ao_res_blur and settings.blur.enabled and full_size_blur, bent_normals,
-                          (aosize if grid else size) if slab and not gbuffer_grid else None, rebuild)
-        self._march_depth = depth if gbuffer_grid else t.get("slab")
-        if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
-            timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
-            normal, use_normals = t["normal"], True
+        blursize = aosize if ao_res_blur else size
         regions = {}
         if crop is not None:
             regions = pass_regions(size, aosize, crop, half_res=ao.half_res, ao_res_blur=ao_res_blur,
                                    blur=settings.blur.enabled,
                                    taps=constants.blur_kernel(settings.blur, scale if ao_res_blur else 1)[0])
-        for name, region in (("fbo_ao_raw", "ao"), ("fbo_ao_raw_bent", "ao"), ("fbo_ao_tmp", "blur_x"),
-                             ("fbo_ao_blur", "blur_y"), ("fbo_edges", "edges")):
-            if name in t:
-                t[name].extra = regions.get(region)  # draw_fullscreen's viewport; None: all
+        boxes = {"ao": regions.get("ao", (0, 0, *aosize)), "blur_x": regions.get("blur_x", (0, 0, *blursize)),
+                 "blur_y": regions.get("blur_y", (0, 0, *blursize))}
+        t = self._targets(size, boxes, use_edges, ao_res_blur and settings.blur.enabled and full_size_blur,
+                          bent_normals, (aosize if grid else size) if slab and not gbuffer_grid else None, rebuild,
+                          settings.blur.enabled)
+        self._march_depth = depth if gbuffer_grid else t.get("slab")
+        if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
+            timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
+            normal, use_normals = t["normal"], True
+        if "fbo_edges" in t:  # full res, drawn where the blur reads it
+            t["fbo_edges"].extra = regions.get("edges")  # draw_fullscreen's viewport; None: all
         pattern = constants.slice_pattern(ao, settings.gtao) if ao.technique in SLICE_TECHNIQUES else ao
         jitter = self.jitter(ao.seed, pattern.directions)
         ao_fbo = t["fbo_ao_raw_bent"] if bent_normals else t["fbo_ao_raw"]
@@ -208,9 +220,10 @@ class AOStage:
 
     @property
     def ao_region(self):
-        """The viewport (x, y, w, h) the last run's AO pass drew (None: all of its target)."""
-        fbo = self._t.get("fbo_ao_raw")
-        return fbo.extra if fbo is not None else None
+        """The AO texels (x, y, w, h) the last run's AO pass drew: all of its target, which
+        holds that region of the AO's grid."""
+        tex = self._t.get("ao_raw")
+        return None if tex is None else (*tex.extra, *tex.size)
 
     @property
     def march_depth(self):

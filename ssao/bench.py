@@ -256,10 +256,10 @@ class KernelPair:
     of the frame the renderer drew last: its depth and normal buffers at the size the passes
     ran at (with the guard band), the second depth layer, the bitmask's march depth (the
     thickness prepass's output: its grid at half res), the same widened camera, and the same
-    viewport (under a guard band, only what the cropped image reads). So `ao()` is the
-    frame's own AO pass, drawn again alone: its output equals the frame's AO texture over that
-    viewport, bit for bit (tests/test_bench.py), and the "AO pass" column times the same draw
-    as the frame's pass column, outside the frame."""
+    region (under a guard band, only what the cropped image reads). So `ao()` is the
+    frame's own AO pass, drawn again alone: its output equals the frame's AO texture, bit for
+    bit (tests/test_bench.py), and the "AO pass" column times the same draw as the frame's
+    pass column, outside the frame."""
 
     def __init__(self, renderer, frame, camera, settings):
         from . import constants
@@ -277,9 +277,12 @@ class KernelPair:
         pattern = constants.slice_pattern(settings.ao, settings.gtao) if tech != "hbao" else settings.ao
         jit = constants.jitter_data(settings.ao.seed, pattern.directions)
         self.jitter = ctx.texture(jit.shape[1::-1], 4, jit.tobytes(), dtype="f4")
-        self.target = ctx.texture(constants.ao_size(*self.size, settings.ao.half_res), 2, dtype="f4")  # as AOStage
+        # As the AO stage's: the region of the AO's grid the frame's pass drew (all of it without
+        # a guard band), its texel 0 at that region's origin (passes.common.origin).
+        x, y, w, h = renderer.ao_stage.ao_region
+        self.target = ctx.texture((w, h), 2, dtype="f4")
+        self.target.extra = (x, y)
         self.fbo = ctx.framebuffer([self.target])
-        self.fbo.extra = renderer.ao_stage.ao_region  # draw_fullscreen's viewport: the frame's
         self.march_depth = self.depth
         if tech == "bitmask" and settings.gtao.adaptive_thickness:
             self.march_depth = self._copy(renderer.ao_stage.march_depth)
@@ -329,8 +332,8 @@ class KernelPair:
                                   self.gbuffer_grid)
 
     def read(self):
-        """The last kernel's output over its whole target (the frame's AO texture, whose
-        crop is Frame.ao_raw), top row first."""
+        """The last kernel's output over its whole target (the region of the AO's grid the
+        frame's AO texture holds, of which Frame.ao_raw is a crop), top row first."""
         import numpy as np
 
         w, h = self.target.size

@@ -104,6 +104,19 @@ def ao_gbuffer(settings: RenderSettings, samples: int, mapped_ao_normals: bool =
             and (not blur.enabled or blur.resolution == "ao"))
 
 
+def _crop_texels(tex, comps: int, crop, scale: int, dtype=np.float32) -> np.ndarray:
+    """The texels of `tex` (a grid of `scale` full-res pixels a texel, holding the region from
+    its texel 0 at passes.common.origin) under the full-res pixels `crop` (x, y, w, h; x and y
+    even; a half-res grid rounds up at odd sizes), top row first."""
+    from .passes.common import origin
+
+    x0, y0, w, h = crop
+    ox, oy = origin(tex)
+    a = np.frombuffer(tex.read(), dtype=dtype).reshape(tex.height, tex.width, comps)
+    x, y = x0 // scale - ox, y0 // scale - oy
+    return a[y:y + -(-h // scale), x:x + -(-w // scale)][::-1]
+
+
 def estimate_bytes(width: int, height: int, samples: int, layers: int = 1) -> int:
     """GPU memory of one frame's targets, estimated before allocation."""
     per_sample = 8 + 4 + 4 + 4          # colour (RGBA16F), depth, normal, z-buffer
@@ -367,22 +380,20 @@ class Renderer:
         if read_back == "color":
             self._read_back(frame, t, crop, scene_crop, use_ao, edges, background, composite_only=True)
         elif read_back:
-            self._read_back(frame, t, crop, scene_crop, use_ao, edges, background)
+            self._read_back(frame, t, crop, scene_crop, use_ao, edges, background, half_res=ao_s.half_res)
             if bent_normals:
                 frame.bent_normal = self._read_bent(crop, ao_s.half_res, frame.depth)
         return frame
 
     def _read_bent(self, crop, half_res, depth):
-        x0, y0, w, h = crop
-        tex = self.ao_stage.bent
-        b = np.frombuffer(tex.read(), dtype=np.float32).reshape(tex.height, tex.width, 4)[..., :3]
-        s = 2 if half_res else 1  # the requested image's texels (GL rows), as in _read_back
-        b = b[y0 // s:y0 // s + -(-h // s), x0 // s:x0 // s + -(-w // s)]
-        if half_res:  # AO texel (i, j) covers full-res pixels (2i, 2j) .. (2i+1, 2j+1), GL rows
-            b = np.repeat(np.repeat(b, 2, 0), 2, 1)[:h, :w]
-        return np.where((depth > 0)[..., None], b[::-1], np.float32(0.0)).astype(np.float32)
+        w, h = crop[2:]
+        b = _crop_texels(self.ao_stage.bent, 4, crop, 2 if half_res else 1)[..., :3]
+        if half_res:  # AO texel (i, j) covers full-res pixels (2i, 2j) .. (2i+1, 2j+1) (GL rows:
+            b = np.repeat(np.repeat(b, 2, 0), 2, 1)[-h:, :w]  # bottom first, so the top row can go)
+        return np.where((depth > 0)[..., None], b, np.float32(0.0)).astype(np.float32)
 
-    def _read_back(self, frame, t, crop, scene_crop, use_ao, edges, background, composite_only=False):
+    def _read_back(self, frame, t, crop, scene_crop, use_ao, edges, background, composite_only=False,
+                   half_res=False):
         x0, y0, w, h = crop  # the requested image inside the AO's targets (all of them
         # without a guard band); x0 and y0 are even, so a half-res texture crops at x0/2, y0/2.
         # scene_crop: the same in Scene3D's targets; the composite's is all of its target.
@@ -394,10 +405,6 @@ class Renderer:
             a = np.frombuffer(raw, dtype=np.float32 if dtype == "f4" else np.uint8)
             return a.reshape(h, w, comps)[::-1]
 
-        def texture(tex, comps, dtype=np.float32):  # the crop of a whole texture, top row first
-            a = np.frombuffer(tex.read(), dtype=dtype).reshape(tex.height, tex.width, comps)
-            s = 1 if tex.width == 2 * x0 + w else 2  # 2: a half-res AO (rounded up at odd sizes)
-            return a[y0 // s:y0 // s + -(-h // s), x0 // s:x0 // s + -(-w // s)][::-1]
 
         # np.array(copy=True), not ascontiguousarray: a one-row image's view is already
         # contiguous and would stay a read-only view of GL's bytes.
@@ -427,9 +434,9 @@ class Renderer:
         else:
             frame.depth, frame.normal = img(t["fbo_scene"], 1, 1), img(t["fbo_scene"], 2, 3)
         if use_ao:
-            frame.ao_raw = np.ascontiguousarray(texture(self.ao_stage.ao_raw, 2)[..., 0])
+            frame.ao_raw = np.ascontiguousarray(_crop_texels(self.ao_stage.ao_raw, 2, crop, 2 if half_res else 1)[..., 0])
         if edges is not None:
-            frame.edges = (texture(edges, 1, np.uint8)[..., 0] > 127).astype(np.float32)
+            frame.edges = (_crop_texels(edges, 1, crop, 1, np.uint8)[..., 0] > 127).astype(np.float32)
         if "fbo_peel" in t:
             # The peel stores back faces' depths negated (glsl/scene3d.frag); normal2's w has the facing.
             frame.depth2, frame.normal2 = np.abs(img(t["fbo_peel"], 0, 1)), img(t["fbo_peel"], 1, 4)

@@ -10,7 +10,7 @@ import pytest
 from conftest import run_cli
 from ssao import bench, constants
 from ssao.passes.common import draw_fullscreen, fullscreen_spec
-from ssao.pipeline import scene_camera
+from ssao.pipeline import render_size, scene_camera
 from ssao.scene import load_scene
 from ssao.settings import DEFAULT_SLICE_QUALITY, SLICE_QUALITIES, RenderSettings
 
@@ -192,16 +192,19 @@ def kernels(request, renderer):
 def test_the_bench_times_the_pipelines_ao_pass_on_the_frames_inputs(kernels):
     """The "AO pass" column times the frame's own pass column's draw: the same program on the
     same inputs (with the guard band, the second layer, the march depth) over the same
-    viewport, so its output is the frame's AO texture there, bit for bit."""
+    region, so its output is the frame's AO texture, bit for bit."""
     frame, pair, s, renderer = kernels
     pair.ao()
-    region = renderer.ao_stage.ao_region
-    assert pair.fbo.extra == region and (region is None) == (s.guard_band == 0)
+    x, y, w, h = renderer.ao_stage.ao_region
+    aosize = constants.ao_size(*render_size(s), s.ao.half_res)
+    # under a guard band the target holds what the crop reads alone, inside the AO's grid
+    assert ((x, y, w, h) == (0, 0, *aosize)) == (s.guard_band == 0)
+    assert 0 <= x and 0 <= y and x + w <= aosize[0] and y + h <= aosize[1]
+    assert pair.target.size == (w, h) and pair.target.extra == (x, y)
     tex = renderer.ao_stage.ao_raw
-    w, h = tex.size
     ours = np.frombuffer(tex.read(), np.float32).reshape(h, w, 2)[::-1, :, 0]
-    assert np.array_equal(_region(pair.read(), region), _region(ours, region))
-    if region is None:
+    assert np.array_equal(pair.read(), ours)
+    if s.guard_band == 0:
         assert np.array_equal(pair.read(), frame.ao_raw)
 
 

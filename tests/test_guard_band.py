@@ -184,3 +184,30 @@ def test_passes_outside_the_crop_read_nothing_stale(renderer, over):
         f = renderer.render(scene, cam, s)
         images.append((f.ao, f.ao_raw, f.color))
     assert all(np.array_equal(a, b) for a, b in zip(*images))
+
+
+@pytest.mark.parametrize("over", [{}, {"half_res": True}, {"half_res": True, "blur_res": "full"}, {"blur": False}],
+                         ids=["full", "half", "half-fullblur", "noblur"])
+def test_the_targets_hold_only_what_the_crop_reads(renderer, over):
+    """Under a guard band the AO stage's targets are the size of their passes' regions
+    (llvmpipe clears every byte it allocates), and the composite's the size of the crop."""
+    from ssao.ao_stage import pass_regions
+
+    scene, cam = scene_camera(load_scene("room"))
+    s = RenderSettings(width=W, height=H, guard_band=0.3).with_overrides(**over)
+    renderer.render(scene, cam, s)
+    size = render_size(s)
+    aosize = constants.ao_size(*size, s.ao.half_res)
+    ao_res = s.ao.half_res and s.blur.resolution == "ao"
+    crop = ((size[0] - W) // 2, (size[1] - H) // 2, W, H)
+    regions = pass_regions(size, aosize, crop, half_res=s.ao.half_res, ao_res_blur=ao_res, blur=s.blur.enabled,
+                           taps=constants.blur_kernel(s.blur, 2 if ao_res else 1)[0])
+    t = renderer.ao_stage._t
+    held = {"ao": t["ao_raw"], "blur_x": t.get("ao_tmp"), "blur_y": t.get("ao_blur")}
+    for name, tex in held.items():
+        if not s.blur.enabled and name != "ao":
+            assert tex is None  # nothing to blur: no blur targets
+            continue
+        assert (*tex.extra, *tex.size) == regions[name], name
+    assert t["ao_raw"].width * t["ao_raw"].height < 0.7 * aosize[0] * aosize[1]
+    assert renderer._targets["out_color"].size == (W, H)

@@ -10,6 +10,12 @@ uniform sampler2D u_depth;       // full-res linear eye depth, R32F (DEPTH_GRID:
 uniform sampler2D u_jitter;      // JITTER_TILE^2 texels of (cos a, sin a, j, unused)
 uniform int u_ao_scale;          // full-res pixels per AO pixel (1 full res, 2 half res)
 uniform float u_radius_px_at_1;  // projected radius in pixels at depth 1 (ortho: at any depth)
+// The AO pixel of the output's texel 0 (under a guard band the AO target holds only the
+// region the later passes read, ao_stage.pass_regions; 0: all of the AO's grid).
+uniform ivec2 u_out_origin;
+
+// This fragment's AO pixel.
+ivec2 pattern_pixel() { return ivec2(gl_FragCoord.xy) + u_out_origin; }
 
 struct Pattern {
     ivec2 p;        // full-res texel of this AO pixel
@@ -23,9 +29,10 @@ struct Pattern {
 // Fills `pt`; false when the pixel is unoccluded without sampling: background, or a
 // projected radius under one pixel (pt.n is then 0, and the pixel marches no direction).
 bool pattern_setup(out Pattern pt) {
-    pt.p = min(ivec2(gl_FragCoord.xy) * u_ao_scale, u_full_size - 1);
+    ivec2 c = pattern_pixel();
+    pt.p = min(c * u_ao_scale, u_full_size - 1);
 #ifdef DEPTH_GRID
-    pt.z = fetch_depth(u_depth, ivec2(gl_FragCoord.xy));  // the depth of pixel 2c, as pt.p's
+    pt.z = fetch_depth(u_depth, c);  // the depth of pixel 2c, as pt.p's
 #else
     pt.z = fetch_depth(u_depth, pt.p);
 #endif
@@ -34,7 +41,7 @@ bool pattern_setup(out Pattern pt) {
     bool ok = pt.z > 0.0 && num_steps >= 1.0;
     pt.n = ok ? int(num_steps) : 0;
     pt.step_px = radius_px / float(pt.n + 1);
-    vec4 rnd = texelFetch(u_jitter, ivec2(gl_FragCoord.xy) & (JITTER_TILE - 1), 0);
+    vec4 rnd = texelFetch(u_jitter, c & (JITTER_TILE - 1), 0);
     pt.rot = rnd.xy;
     pt.jit = rnd.z;
     return ok;

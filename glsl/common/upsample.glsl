@@ -5,6 +5,7 @@
 // exp2(-(dz * sharpness / z)^2). When no texel shares the pixel's depth (weights under 1e-3:
 // a thin feature the half-res grid missed), the texel nearest in depth is used instead.
 uniform float u_sharpness;
+uniform ivec2 u_ao_origin;  // the AO texel of ao_tex's texel 0 (a guard band's region; 0: all)
 
 // The 2x2 texels' AO `a` weighted by `w`; when no texel shares the pixel's depth z (weights
 // under 1e-3), the texel nearest in depth (dz: its distance, 1e30 for background), on a tie
@@ -19,7 +20,7 @@ float upsample_mean(vec4 a, vec4 dz, vec4 wb, vec4 w, float z) {
 
 float upsample_ao(sampler2D ao_tex, ivec2 p, float z) {
     if (z <= 0.0) return 1.0;  // background: unoccluded
-    vec2 uv = vec2((p >> 1) + 1) / vec2(textureSize(ao_tex, 0));  // the corner between the 2x2
+    vec2 uv = vec2((p >> 1) + 1 - u_ao_origin) / vec2(textureSize(ao_tex, 0));  // the corner between the 2x2
     vec4 a = textureGather(ao_tex, uv, 0);  // texels (0,1) (1,1) (1,0) (0,0) from p >> 1
     vec4 d = textureGather(ao_tex, uv, 1);
     vec2 f = vec2(p & 1) * 0.5;
@@ -38,9 +39,9 @@ float upsample_ao(sampler2D ao_tex, ivec2 p, float z) {
 // Without DETAIL_NORMAL_WEIGHT the plane term alone (normal_tex unused).
 float upsample_ao_detail(sampler2D ao_tex, sampler2D normal_tex, ivec2 p, float z, vec3 N) {
     if (z <= 0.0) return 1.0;
-    ivec2 size = textureSize(ao_tex, 0);
+    ivec2 end = u_ao_origin + textureSize(ao_tex, 0);  // [u_ao_origin, end): the texels it holds
     ivec2 c0 = p >> 1;
-    vec2 uv = vec2(c0 + 1) / vec2(size);
+    vec2 uv = vec2(c0 + 1 - u_ao_origin) / vec2(textureSize(ao_tex, 0));
     vec4 a = textureGather(ao_tex, uv, 0);  // texels (0,1) (1,1) (1,0) (0,0) from c0
     vec4 d = textureGather(ao_tex, uv, 1);
     vec2 f = vec2(p & 1) * 0.5;
@@ -52,7 +53,7 @@ float upsample_ao_detail(sampler2D ao_tex, sampler2D normal_tex, ivec2 p, float 
 #endif
     vec4 w;
     for (int i = 0; i < 4; ++i) {
-        ivec2 q = min(min(c0 + OFF[i], size - 1) * 2, u_full_size - 1);  // clamped as the gather is
+        ivec2 q = min(min(c0 + OFF[i], end - 1) * 2, u_full_size - 1);  // clamped as the gather is
         float x = detail_plane_x(pl, q, d[i]);
         float lw = -x * x;
 #if DETAIL_NORMAL_WEIGHT

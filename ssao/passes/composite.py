@@ -5,7 +5,7 @@ from __future__ import annotations
 from .. import constants
 from ..shaders import ProgramSpec
 from .blur import pow2_define
-from .common import draw_fullscreen, fullscreen_spec
+from .common import draw_fullscreen, fullscreen_spec, origin_uniforms
 
 BLOCK = 8  # composite_half.comp's work group: 8 x 8 AO texels, 16 x 16 pixels
 USE_COMPUTE = True  # the half-res detail composite as composite_half.comp where it applies
@@ -69,12 +69,12 @@ def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid
     """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) of
     `region` into `fbo`'s colour target."""
     spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid)
-    values = dict(uniforms, u_region=region)
+    out = fbo.color_attachments[0]
+    values = {**origin_uniforms(lib.get(spec), out, textures), **uniforms, "u_region": region}
     for unit, (name, tex) in enumerate(textures.items()):
         tex.use(location=unit)
         values[name] = unit
     prog = lib.set_uniforms(spec, values)
-    out = fbo.color_attachments[0]
     out.bind_to_image(0, read=False, write=True)
     x, y, w, h = region
     groups = (-(-((w + 1) // 2) // BLOCK), -(-((h + 1) // 2) // BLOCK))
