@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: render test references fuzz bench bench-batch quality clean
+.PHONY: render test references spreads mutants fuzz bench bench-batch quality clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -21,7 +21,13 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 references: $(STAMP)
-	$(BIN)/python -m pytest -q tests/test_regression.py --regenerate-references
+	$(BIN)/python -m pytest -q -p no:randomly tests/test_regression.py --regenerate-references
+
+# How far honest renderers differ from the references, per case (reference_images/spread.json,
+# its table in reference_images/README.md): llvmpipe variants, OSMesa, and Debian backports'
+# Mesa and zink where apt-get can fetch them. Run after `make references`; ~10 min, niced.
+spreads: $(STAMP)
+	$(BIN)/python tests/spreads.py
 
 fuzz: $(STAMP)
 	SSAO_FUZZ_EXAMPLES=5000 $(BIN)/python -m pytest -q tests/test_fuzz.py

@@ -14,7 +14,9 @@ import pytest
 def renderer():
     from ssao.pipeline import Renderer
 
-    r = Renderer()
+    # SSAO_TEST_GLSL_DIR: the suite renders with another shader folder (make mutants' mutated
+    # copies of glsl/); the CLI subprocesses take --glsl-dir as users do.
+    r = Renderer(glsl_dir=os.environ.get("SSAO_TEST_GLSL_DIR") or None)
     yield r
     r.release()
 
@@ -86,9 +88,6 @@ def pytest_addoption(parser):
     group = parser.getgroup("ssao regression")
     group.addoption("--regenerate-references", action="store_true", default=False,
                     help="rewrite reference_images/ from the current renderer and print what changed")
-    group.addoption("--force-pixel-compare", action="store_true", default=False,
-                    help="compare pixels against the references even on a different renderer "
-                         "(also SSAO_FORCE_PIXEL_COMPARE=1)")
 
 
 def pytest_configure(config):

@@ -1,20 +1,24 @@
-"""Image-diff regression suite: every bundled scene x AO technique x half/full resolution x
-MSAA 1/4 is rendered and its AO buffer compared against reference_images/ with per-case
-tolerances.
+"""Image-diff regression suite: every bundled scene, rendered with each AO technique on the
+whitepaper's settings and with the defaults users get (`ssao render` and `--preset accurate`),
+at full and half resolution, MSAA 1 and 4; the AO buffer compared with reference_images/.
 
 The references are the final AO buffer (after blur and MSAA resolve), stored as 8-bit grey
 PNG: it is what the AO engines produce, without the diffuse shading that would hide a change
 of occlusion in dark or textured areas. The fresh render is quantized exactly like the stored
-reference before comparing, so on the renderer that made the references an unchanged build
-compares with zero error.
+reference before comparing.
 
-Pixel comparisons only mean something on the renderer the references were made on
-(reference_images/renderer.json). On another renderer they are skipped with the reason,
-unless `--force-pixel-compare` (or SSAO_FORCE_PIXEL_COMPARE=1) is given; the property tests
-(size, range, finiteness, determinism) still run.
+Every case compares pixels on every renderer (ssao.regression):
+* on the renderer in reference_images/renderer.json, exactly: no pixel two levels off, at most
+  0.02 % of the pixels one level off;
+* elsewhere, with the tolerance the case's measured cross-renderer spread needs
+  (reference_images/spread.json, made by `make spreads`).
+A case skips only where the renderer lacks a feature it needs (4x MSAA), and says which.
+SSAO_REGRESSION_MODE=tolerance judges in tolerance mode on the reference renderer too.
 
-`pytest tests/test_regression.py --regenerate-references` (or `make references`) rewrites the
-references and prints per case: new / changed (with max error) / unchanged.
+A failing case writes tests/_diffs/index.html (reference, render and heat map side by side,
+the metrics and the command that accepts that case alone). `make references` (this file
+with --regenerate-references) rewrites the references and prints per case: new / changed
+(with max error) / unchanged.
 """
 from __future__ import annotations
 
@@ -26,16 +30,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssao import imagediff, images
+from ssao import images, pytest_plugin, regression
 from ssao.imagediff import Verdict
+from ssao.regression import LSB, Tolerance, quantize  # noqa: F401  (quantize: shared with the harness)
 
 REPO = Path(__file__).resolve().parents[1]
 REF_DIR = REPO / "reference_images"
 DIFF_DIR = Path(__file__).resolve().parent / "_diffs"
-RENDERER_FILE = REF_DIR / "renderer.json"
+RENDERER_FILE = REF_DIR / regression.RENDERER_FILE
+SPREAD_FILE = REF_DIR / regression.SPREAD_FILE
 
 WIDTH, HEIGHT = 400, 300
 SCENES = ("nave", "room", "spheres", "thin")
+# The whitepaper's method per technique (on the bundled `whitepaper` preset, which does not
+# move with ssao's defaults).
 TECHNIQUES = {
     "hbao-low": dict(technique="hbao", quality="low"),
     "hbao-normal": dict(technique="hbao", quality="normal"),
@@ -46,37 +54,27 @@ TECHNIQUES = {
     "gtao-high": dict(technique="gtao", directions=4, steps=16),
     "bitmask-medium": dict(technique="bitmask", directions=4, steps=8, thickness_fraction=0.2),
 }
+# The defaults as users get them, pinned by value: `ssao render`'s default settings and the
+# bundled `accurate` preset. test_pinned_defaults_are_the_defaults fails when the defaults
+# change; then update these values, run `make references` and say why in the commit.
+DEFAULT_PINNED = dict(
+    technique="bitmask", directions=2, steps=20, contrast=1.3, sample_power=1.75, radius_scale=1.0,
+    thickness_fraction=0.1125, adaptive_thickness=True, falloff_range=0.2, thin_occluder_compensation=0.0,
+    depth_layers=1, guard_band=0.3, seed=0, blur=True, blur_mode="detail", blur_radius=3,
+    blur_sharpness=2560.0, blur_normal_power=32.0, blur_res="ao", edge_threshold=0.02,
+)
+ACCURATE_PINNED = dict(DEFAULT_PINNED, directions=4, steps=28, sample_power=2.0, thickness_fraction=0.0875,
+                       depth_layers=2)
+DEFAULTS = {"default": DEFAULT_PINNED, "accurate": ACCURATE_PINNED}
+CONFIGS = (*TECHNIQUES, *DEFAULTS)
 RESOLUTIONS = {"full": False, "half": True}
 MSAA = ("1", "4")
-
-LSB = 1.0 / 255.0
-
-
-@dataclass(frozen=True)
-class Tolerance:
-    """idiff-style thresholds for one case: a pixel fails when its error is over `fail`; the
-    case fails when more than `failpercent` % of the pixels fail or any error is over
-    `hardfail`."""
-
-    fail: float = 1.5 * LSB      # one 8-bit step of rounding noise is allowed per pixel
-    failpercent: float = 0.02    # ~24 of 120 000 pixels may flip by more (bit noise at edges)
-    hardfail: float = 0.1        # but none may be off by a tenth
-
-
-# Per-case tolerances: the default, and overrides by case id (keys may be a prefix of ids).
-# Renders are deterministic on one machine, so these are tight: a change of contrast by 0.05
-# or a one-pixel camera shift fails every case (tests/test_harness.py checks that).
-DEFAULT_TOLERANCE = Tolerance()
-TOLERANCES: dict[str, Tolerance] = {
-    # The ray-marcher's jittered rays make it the noisiest engine; allow a few more flips.
-    "raymarch": Tolerance(failpercent=0.05),
-}
 
 
 @dataclass(frozen=True)
 class Case:
     scene: str
-    technique: str
+    technique: str     # a key of TECHNIQUES or DEFAULTS
     resolution: str
     msaa: str
 
@@ -90,29 +88,26 @@ class Case:
 
     @property
     def overrides(self) -> dict:
-        return dict(TECHNIQUES[self.technique], half_res=RESOLUTIONS[self.resolution], msaa=self.msaa)
-
-    @property
-    def tolerance(self) -> Tolerance:
-        for key in (self.id, f"{self.scene}-{self.technique}", self.technique, self.scene):
-            if key in TOLERANCES:
-                return TOLERANCES[key]
-        return DEFAULT_TOLERANCE
+        base = TECHNIQUES.get(self.technique) or DEFAULTS[self.technique]
+        return dict(base, half_res=RESOLUTIONS[self.resolution], msaa=self.msaa)
 
 
-CASES = [Case(s, t, r, m) for s in SCENES for t in TECHNIQUES for r in RESOLUTIONS for m in MSAA]
+CASES = [Case(s, t, r, m) for s in SCENES for t in CONFIGS for r in RESOLUTIONS for m in MSAA]
 
 
-# --- helpers shared with tests/test_harness.py ----------------------------------------------
+# --- helpers shared with tests/test_harness.py and tests/spreads.py ---------------------------
 
 def case_settings(case: Case, **extra):
-    """The RenderSettings of a case (plus flat overrides such as contrast=): the case's
-    technique on the whitepaper's settings (the bundled `whitepaper` preset, which does not
-    move with ssao's defaults), so these references pin the whitepaper's method. Half-res
-    cases blur at the AO's resolution (`blur_res = "ao"`, ssao's half-res path) instead of the
-    whitepaper's full-res blur. The slice engines keep their own contrast and level."""
+    """The RenderSettings of a case (plus flat overrides such as contrast=). The technique
+    cases: the technique on the whitepaper's settings; half-res cases blur at the AO's
+    resolution (`blur_res = "ao"`, ssao's half-res path) instead of the whitepaper's full-res
+    blur; the slice engines keep their own contrast and level. The default cases: ssao's
+    defaults, as pinned above."""
     from ssao.settings import SLICE_TECHNIQUES, RenderSettings, load_preset
 
+    if case.technique in DEFAULTS:
+        s = RenderSettings(width=WIDTH, height=HEIGHT)
+        return s.with_overrides(**{**case.overrides, **extra})
     base = load_preset("whitepaper")
     if case.overrides.get("technique") in SLICE_TECHNIQUES:
         # the preset's directions, steps and contrast would set the slice engines' too
@@ -120,7 +115,7 @@ def case_settings(case: Case, **extra):
     if case.overrides.get("half_res"):
         base["blur_res"] = "ao"
     s = RenderSettings(width=WIDTH, height=HEIGHT).with_overrides(**base)
-    return s.with_overrides(**case.overrides, **extra)
+    return s.with_overrides(**{**case.overrides, **extra})
 
 
 _SCENES: dict = {}
@@ -143,71 +138,60 @@ def render_case(renderer, case: Case, camera=None, **extra) -> np.ndarray:
     return quantize(frame.ao)
 
 
-def quantize(ao: np.ndarray) -> np.ndarray:
-    """`ao` on the 8-bit levels of the stored PNG, as float32 HxWx1 (level / 255 computed in
-    float32, for renders and read-back references alike, so equal levels compare equal)."""
-    a = np.asarray(ao, dtype=np.float64)
-    if a.ndim == 2:
-        a = a[:, :, np.newaxis]
-    q = np.rint(np.clip(np.nan_to_num(a, nan=0.0), 0.0, 1.0) * 255.0).astype(np.float32)
-    return q / np.float32(255.0)
-
-
 def read_reference(path: Path) -> np.ndarray:
-    return quantize(images.read_image(path)[:, :, :1])
+    return regression.read_reference(path, 1)
 
 
-def compare_to(image: np.ndarray, reference: np.ndarray, tol: Tolerance) -> imagediff.DiffResult:
-    return imagediff.compare(image, reference, fail=tol.fail, warn=tol.fail,
-                             failpercent=tol.failpercent, hardfail=tol.hardfail)
+def compare_to(image: np.ndarray, reference: np.ndarray, tol: Tolerance):
+    return regression.compare(image, reference, tol)
 
 
-def assert_matches(image: np.ndarray, reference: np.ndarray, tol: Tolerance, name: str,
-                   diff_dir: Path = DIFF_DIR) -> imagediff.DiffResult:
-    """Compare; on FAIL write `diff_dir/<name>_diff.png` (|a-b| x 10) and the render
-    `<name>_actual.png`, and raise AssertionError naming them."""
-    result = compare_to(image, reference, tol)
+def accept_command(case: Case) -> str:
+    return pytest_plugin.accept_command(f"tests/test_regression.py::test_matches_reference[{case.id}]",
+                                        "--regenerate-references")
+
+
+def assert_matches(image: np.ndarray, reference: np.ndarray, judgement: regression.Judgement, name: str,
+                   config=None, accept: str | None = None):
+    """Compare; on FAIL add the case to the run's report (tests/_diffs/index.html, written at
+    the end of the run, when `config` is given) and raise AssertionError with the numbers."""
+    result = compare_to(image, reference, judgement.tolerance)
     if result.verdict is Verdict.FAIL:
-        diff_dir.mkdir(parents=True, exist_ok=True)
-        diff_path = diff_dir / f"{name}_diff.png"
-        images.write_image(diff_path, imagediff.diff_image(image, reference))
-        images.write_image(diff_path.with_name(f"{name}_actual.png"), image)
+        where = ""
+        if config is not None:
+            page = pytest_plugin.report_page(config)
+            pytest_plugin.session_of(config).page(page).append(
+                pytest_plugin.failure_entry(name, result, image, reference, judgement, accept or ""))
+            where = f"; side by side in {page}"
         raise AssertionError(
-            f"{name}: {result.reason()}; max error {result.max_error:.4g} at "
-            f"({result.max_x}, {result.max_y}), mean {result.mean_error:.3g}, "
-            f"{result.percent_fail:.3f}% pixels over {tol.fail:.4g}; diff image: {diff_path}")
+            f"{name}: {result.reason()}; max error {result.max_error:.4g} at ({result.max_x}, {result.max_y}), "
+            f"mean {result.mean_error:.3g}, {result.percent_fail:.3f}% pixels over {judgement.tolerance.fail:.4g} "
+            f"[{judgement.describe()}]{where}" + (f"; accept with: {accept}" if accept else ""))
     return result
 
 
-def current_renderer(renderer) -> dict:
-    from ssao.context import capabilities
-
-    caps = capabilities(renderer.ctx)
-    return {"GL_RENDERER": caps["renderer"], "GL_VERSION": caps["gl_version"]}
-
-
 def recorded_renderer() -> dict | None:
-    try:
-        return json.loads(RENDERER_FILE.read_text())
-    except (OSError, ValueError):
-        return None
+    return regression.read_json(RENDERER_FILE)
 
 
-def skip_reason(recorded: dict | None, now: dict, forced: bool) -> str | None:
-    """Why pixel comparisons do not apply (None when they do): no recorded renderer, or a
-    different one and comparisons not forced."""
-    if recorded is None:
-        return f"no {RENDERER_FILE.relative_to(REPO)}; run `make references`"
-    if recorded != now and not forced:
-        return (f"references were made on {recorded.get('GL_RENDERER')} / {recorded.get('GL_VERSION')}, "
-                f"this is {now['GL_RENDERER']} / {now['GL_VERSION']}; pixel comparison skipped "
-                f"(use --force-pixel-compare or SSAO_FORCE_PIXEL_COMPARE=1)")
+def forced_tolerance_mode() -> bool:
+    return os.environ.get("SSAO_REGRESSION_MODE", "") == "tolerance"
+
+
+def judgement_for(case: Case, now: dict) -> regression.Judgement:
+    recorded = None if forced_tolerance_mode() else recorded_renderer()
+    return regression.judge(case.id, recorded, now, regression.SpreadTable.load(SPREAD_FILE))
+
+
+def missing_feature(renderer, case: Case) -> str | None:
+    """Why this renderer cannot render a case (None when it can)."""
+    from ssao.settings import MSAA_MODES
+
+    need = MSAA_MODES[case.msaa]
+    have = renderer.supported_samples()
+    if need not in have:
+        return f"needs {need}x MSAA; this renderer supports {', '.join(map(str, have))} samples"
     return None
-
-
-def force_pixel_compare(config) -> bool:
-    return bool(config.getoption("--force-pixel-compare", default=False)) or \
-        os.environ.get("SSAO_FORCE_PIXEL_COMPARE", "") not in ("", "0")
 
 
 # --- fixtures ---------------------------------------------------------------------------------
@@ -223,6 +207,9 @@ def renders(renderer):
     cache: dict = {}
 
     def get(case: Case) -> np.ndarray:
+        reason = missing_feature(renderer, case)
+        if reason:
+            pytest.skip(reason)
         if case.id not in cache:
             cache[case.id] = render_case(renderer, case)
         return cache[case.id]
@@ -231,16 +218,36 @@ def renders(renderer):
 
 
 @pytest.fixture(scope="module")
-def pixel_compare_skip(request, renderer, regenerate):
-    """None when pixel comparisons apply here, else the reason they are skipped."""
-    if regenerate:
-        REF_DIR.mkdir(exist_ok=True)
-        now = current_renderer(renderer)
-        if recorded_renderer() != now:
-            RENDERER_FILE.write_text(json.dumps(now, indent=2) + "\n")
-            request.config._ssao_regen_log.append(f"renderer.json: {now['GL_RENDERER']}, {now['GL_VERSION']}")
+def now(renderer):
+    return regression.renderer_identity(renderer.ctx)
+
+
+@pytest.fixture(scope="module")
+def regeneration(request, now, regenerate):
+    """Regenerating: the renderer.json to write. On a renderer other than the recorded one,
+    only the whole suite may be regenerated (references of two renderers would not mix)."""
+    if not regenerate:
         return None
-    return skip_reason(recorded_renderer(), current_renderer(renderer), force_pixel_compare(request.config))
+    recorded = recorded_renderer()
+    if not regression.same_renderer(recorded, now) or recorded != now:
+        selected = [i for i in request.session.items if i.originalname == "test_matches_reference"]
+        if len(selected) < len(CASES) and recorded is not None:
+            pytest.fail(f"the references were made on {regression.describe_renderer(recorded)}, this is "
+                        f"{regression.describe_renderer(now)}: regenerate all of them (make references), "
+                        f"not {len(selected)} of {len(CASES)}", pytrace=False)
+        REF_DIR.mkdir(exist_ok=True)
+        RENDERER_FILE.write_text(json.dumps(now, indent=2) + "\n")
+        request.config._ssao_regen_log.append(f"renderer.json: {regression.describe_renderer(now)}")
+    return now
+
+
+def _record_metrics(case: Case, result, judgement) -> None:
+    """SSAO_REGRESSION_METRICS=FILE: one JSON line per compared case (make mutants reads them)."""
+    path = os.environ.get("SSAO_REGRESSION_METRICS")
+    if path:
+        with open(path, "a") as fh:
+            fh.write(json.dumps({"case": case.id, "max_error": result.max_error, "mean_error": result.mean_error,
+                                 "verdict": result.verdict.name, "mode": judgement.mode}) + "\n")
 
 
 # --- tests ------------------------------------------------------------------------------------
@@ -257,7 +264,7 @@ def test_render_properties(case, renders):
 
 
 @pytest.mark.parametrize("case", CASES, ids=lambda c: c.id)
-def test_matches_reference(case, renders, regenerate, pixel_compare_skip, request):
+def test_matches_reference(case, renders, now, regenerate, regeneration, request):
     img = renders(case)
     path = case.reference_path
     if regenerate:
@@ -269,7 +276,7 @@ def test_matches_reference(case, renders, regenerate, pixel_compare_skip, reques
             if old.shape != img.shape:
                 status = f"changed (shape {old.shape} -> {img.shape})"
             else:
-                r = imagediff.compare(img, old, fail=0.0, warn=0.0)
+                r = regression.compare(img, old, Tolerance(0.0, 0.0, 1.0))
                 status = ("unchanged" if r.identical else
                           f"changed (max error {r.max_error:.4g}, {r.n_fail} pixels differ, "
                           f"mean {r.mean_error:.3g})")
@@ -277,11 +284,16 @@ def test_matches_reference(case, renders, regenerate, pixel_compare_skip, reques
             images.write_image(path, img)
         log.append(f"{case.id}: {status}")
         return
-    if pixel_compare_skip:
-        pytest.skip(pixel_compare_skip)
     if not path.exists():
-        pytest.fail(f"missing reference {path.relative_to(REPO)}; run `make references`")
-    assert_matches(img, read_reference(path), case.tolerance, case.id)
+        pytest.fail(f"missing reference {path.relative_to(REPO)}; accept this render with: {accept_command(case)}")
+    j = judgement_for(case, now)
+    ref = read_reference(path)
+    try:
+        result = assert_matches(img, ref, j, case.id, request.config, accept_command(case))
+    except AssertionError:
+        _record_metrics(case, compare_to(img, ref, j.tolerance), j)
+        raise
+    _record_metrics(case, result, j)
 
 
 def test_no_stale_references(regenerate, request):
@@ -294,3 +306,29 @@ def test_no_stale_references(regenerate, request):
             request.config._ssao_regen_log.append(f"{p.name}: removed (no such case)")
         return
     assert not stale, f"references without a case: {[p.name for p in stale]}"
+
+
+def test_pinned_defaults_are_the_defaults():
+    """The default cases render what users get: every setting, as the engine renders it, of
+    DEFAULT_PINNED equals ssao render's defaults, and ACCURATE_PINNED the bundled accurate
+    preset. When a default changes on purpose, update the pinned values, run `make
+    references` and give the reason in the commit."""
+    from ssao.settings import FLAT_NAMES, RenderSettings, apply_flat, flat_value, load_preset
+
+    base = RenderSettings(width=WIDTH, height=HEIGHT)
+    for name, pinned, want in (("default", DEFAULT_PINNED, base),
+                               ("accurate", ACCURATE_PINNED, apply_flat(base, load_preset("accurate")))):
+        got = apply_flat(base, pinned)
+        moved = {k: (flat_value(got, k), flat_value(want, k)) for k in FLAT_NAMES
+                 if flat_value(got, k) != flat_value(want, k)}
+        assert not moved, (f"the {name} settings moved (pinned, now): {moved}; update {name.upper()}_PINNED in "
+                           f"tests/test_regression.py and run `make references`")
+
+
+def test_every_case_has_a_measured_spread():
+    """reference_images/spread.json covers every case (`make spreads` measures it)."""
+    table = regression.SpreadTable.load(SPREAD_FILE)
+    assert table is not None, "no reference_images/spread.json: run `make spreads`"
+    missing = [c.id for c in CASES if c.id not in table.cases]
+    assert not missing, f"cases without a measured spread (run `make spreads`): {missing}"
+    assert len(table.variants) >= 3
