@@ -19,7 +19,8 @@ import numpy as np
 
 from . import images
 
-__all__ = ["ReportEntry", "display_pixels", "heat_map", "write_report", "assets_dir_for"]
+__all__ = ["ReportEntry", "ReportBuilder", "display_pixels", "heat_map", "write_report", "remove_report",
+           "assets_dir_for"]
 
 HEAT_SCALE = 10.0  # the heat map's |difference| x this, as `ssao diff --diff-image`'s default
 
@@ -42,6 +43,10 @@ class ReportEntry:
     images: dict[str, np.ndarray | None] = field(default_factory=dict)
     accept: str | None = None
     sort_error: float = 0.0
+    # filled when added to a report: its anchor, and caption -> (file, width, height)
+    slug: str = ""
+    files: dict = field(default_factory=dict)
+    shown: bool = True
 
 
 def display_pixels(array) -> np.ndarray:
@@ -131,21 +136,17 @@ def _slug(text: str, index: int) -> str:
     return f"{index:04d}-{keep}"
 
 
-def _fmt_entry(entry: ReportEntry, index: int, assets_name: str, files: dict) -> str:
+def _fmt_entry(entry: ReportEntry, assets_name: str) -> str:
     esc = html.escape
-    slug = _slug(entry.name, index)
-    parts = [f'<section class="entry" id="{esc(slug)}" data-name="{esc(entry.name)}" '
+    parts = [f'<section class="entry" id="{esc(entry.slug)}" data-name="{esc(entry.name)}" '
              f'data-verdict="{esc(entry.verdict)}">',
              f'<h2><span class="{esc(entry.verdict)}">{esc(entry.verdict)}</span> {esc(entry.name)}</h2>',
              f'<p class="reason">{esc(entry.reason)}</p>', '<div class="images">']
-    for k, (caption, array) in enumerate(entry.images.items()):
-        if array is None:
+    for caption, (fname, w, h) in entry.files.items():
+        if fname is None:
             parts.append(f'<figure><div class="missing">missing</div><figcaption>{esc(caption)}</figcaption>'
                          f'</figure>')
             continue
-        fname = f"{slug}-{k}.png"
-        files[fname] = array
-        h, w = array.shape[:2]
         src = f"{assets_name}/{fname}"
         parts.append(f'<figure><img src="{esc(src)}" width="{w}" height="{h}" alt="{esc(caption)}" '
                      f'data-role="{esc(caption)}"><figcaption>{esc(caption)} ({w}x{h})</figcaption></figure>')
@@ -160,59 +161,109 @@ def _fmt_entry(entry: ReportEntry, index: int, assets_name: str, files: dict) ->
     return "\n".join(parts)
 
 
+def _order(entries):
+    return sorted(entries, key=lambda e: (-(math.inf if math.isnan(e.sort_error) else e.sort_error), e.name))
+
+
 def render_page(title: str, summary: str, entries: list[ReportEntry], assets_name: str,
-                extra_html: str = "") -> tuple[str, dict]:
-    """(the page's HTML, {file name in the assets folder: image array})."""
+                extra_html: str = "") -> str:
+    """The page's HTML, entries sorted by error (largest first); their images must be staged."""
     esc = html.escape
-    ordered = sorted(entries, key=lambda e: (-(e.sort_error if not math.isnan(e.sort_error) else math.inf),
-                                             e.name))
-    files: dict = {}
+    ordered = _order(entries)
     rows = []
-    for i, e in enumerate(ordered):
+    for e in ordered:
         first = e.metrics[0][1] if e.metrics else ""
-        rows.append(f'<tr><td><a href="#{esc(_slug(e.name, i))}">{esc(e.name)}</a></td>'
-                    f'<td class="{esc(e.verdict)}">{esc(e.verdict)}</td><td class="num">{esc(first)}</td>'
-                    f'<td>{esc(e.reason)}</td></tr>')
-    head = ordered[0].metrics[0][0] if ordered and ordered[0].metrics else ""
+        link = f'<a href="#{esc(e.slug)}">{esc(e.name)}</a>' if e.shown else esc(e.name)
+        rows.append(f'<tr data-name="{esc(e.name)}"><td>{link}</td><td class="{esc(e.verdict)}">{esc(e.verdict)}</td>'
+                    f'<td class="num">{esc(first)}</td><td>{esc(e.reason)}</td></tr>')
+    head = next((e.metrics[0][0] for e in ordered if e.metrics), "")
     body = [f"<h1>{esc(title)}</h1>", f'<p class="summary" id="summary">{esc(summary)}</p>', extra_html]
     if rows:
         body.append(f'<table class="index"><tr><th>image</th><th>verdict</th><th>{esc(head)}</th><th>why</th></tr>'
                     + "".join(rows) + "</table>")
-    body += [_fmt_entry(e, i, assets_name, files) for i, e in enumerate(ordered)
-             if e.images or e.accept or e.verdict != "PASS"]
-    page = ("<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+    body += [_fmt_entry(e, assets_name) for e in ordered if e.shown]
+    return ("<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{esc(title)}</title><style>{_CSS}</style><script>{_SCRIPT}</script></head>\n"
             f"<body>\n" + "\n".join(body) + "\n</body></html>\n")
-    return page, files
+
+
+class ReportBuilder:
+    """A report written as the comparisons go: each entry's images are encoded into a fresh
+    temporary folder when it is added (so no image stays in memory), and `commit` renames the
+    folder into place and writes the page last, atomically; `abort` (or an exception inside
+    `with`) removes the folder, leaving any earlier report as it was."""
+
+    def __init__(self, page: Path):
+        self.page = Path(page)
+        self.assets = assets_dir_for(self.page)
+        self.tmp = self.page.parent / f".{self.assets.name}.tmp-{os.getpid()}-{id(self)}"
+        self.made: list[Path] = []  # folders made for the page, removed again if it is never written
+        self.entries: list[ReportEntry] = []
+
+    def _ensure(self) -> None:
+        if self.tmp.is_dir():
+            return
+        missing = [p for p in [self.page.parent, *self.page.parent.parents] if not p.exists()]
+        self.page.parent.mkdir(parents=True, exist_ok=True)
+        self.made = missing
+        self.tmp.mkdir()
+
+    def add(self, entry: ReportEntry) -> None:
+        self._ensure()
+        entry.slug = _slug(entry.name, len(self.entries))
+        entry.files = {}
+        for k, (caption, array) in enumerate(entry.images.items()):
+            if array is None:
+                entry.files[caption] = (None, 0, 0)
+                continue
+            fname = f"{entry.slug}-{k}.png"
+            pixels = display_pixels(array)
+            (self.tmp / fname).write_bytes(images.encode_image(str(self.tmp / fname), pixels))
+            entry.files[caption] = (fname, pixels.shape[1], pixels.shape[0])
+        entry.shown = bool(entry.images or entry.accept or entry.verdict != "PASS")
+        entry.images = {}  # encoded: the arrays are not kept
+        self.entries.append(entry)
+
+    def commit(self, title: str, summary: str, extra_html: str = "") -> Path:
+        text = render_page(title, summary, self.entries, self.assets.name, extra_html)
+        self._ensure()
+        old = self.page.parent / f".{self.assets.name}.old-{os.getpid()}-{id(self)}"
+        try:
+            if self.page.exists():
+                self.page.unlink()  # the page goes first: no page ever points at a missing folder
+            if self.assets.exists():
+                self.assets.rename(old)
+            self.tmp.rename(self.assets)
+            images.write_text(self.page, text)
+            self.made = []
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+            self.abort()
+        return self.page
+
+    def abort(self) -> None:
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        for folder in self.made:  # innermost first
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        self.made = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, *exc):
+        self.abort()
+        return False
 
 
 def write_report(page: Path, title: str, summary: str, entries: list[ReportEntry], extra_html: str = "") -> Path:
-    """Write the page and its images folder (replacing earlier ones). The images go to a fresh
-    temporary folder first, which is then renamed into place, and the page is written last
-    (atomically): an interrupted write leaves the old report or none, never half a page."""
-    page = Path(page)
-    assets = assets_dir_for(page)
-    text, files = render_page(title, summary, entries, assets.name, extra_html)
-    page.parent.mkdir(parents=True, exist_ok=True)
-    tmp = page.parent / f".{assets.name}.tmp-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    old = page.parent / f".{assets.name}.old-{os.getpid()}"
-    try:
-        encoded = [(tmp / name, images.encode_image(str(tmp / name), display_pixels(array)))
-                   for name, array in files.items()]
-        for path, data in encoded:
-            path.write_bytes(data)
-        if page.exists():
-            page.unlink()  # the page goes first: no page ever points at a missing folder
-        if assets.exists():
-            assets.rename(old)
-        tmp.rename(assets)
-        images.write_text(page, text)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-        shutil.rmtree(old, ignore_errors=True)
-    return page
+    """Write the page and its images folder (replacing earlier ones) in one go."""
+    with ReportBuilder(page) as b:
+        for e in entries:
+            b.add(e)
+        return b.commit(title, summary, extra_html)
 
 
 def remove_report(page: Path) -> None:

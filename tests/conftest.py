@@ -120,6 +120,8 @@ OPTIONAL_SYSTEM = {
     "osmesa": ("OSMesa", "libosmesa6", _osmesa_loads),
     "xvfb": ("Xvfb", "xvfb", lambda: shutil.which("Xvfb") is not None),
     "xdotool": ("xdotool", "xdotool", lambda: shutil.which("xdotool") is not None),
+    # the HTML reports, loaded and screenshot as a user sees them (tests/browser.py)
+    "chromium": ("Chromium", "chromium", lambda: shutil.which("chromium") is not None),
 }
 _available: dict[str, bool] = {}
 

@@ -35,7 +35,8 @@ from ssao.imagediff import Verdict
 from ssao.regression import LSB, Tolerance, quantize  # noqa: F401  (quantize: shared with the harness)
 
 REPO = Path(__file__).resolve().parents[1]
-REF_DIR = REPO / "reference_images"
+# SSAO_REFERENCE_DIR: compare with another folder of references (the report tests tamper with copies)
+REF_DIR = Path(os.environ.get("SSAO_REFERENCE_DIR") or REPO / "reference_images")
 DIFF_DIR = Path(__file__).resolve().parent / "_diffs"
 RENDERER_FILE = REF_DIR / regression.RENDERER_FILE
 SPREAD_FILE = REF_DIR / regression.SPREAD_FILE
@@ -156,13 +157,13 @@ def assert_matches(image: np.ndarray, reference: np.ndarray, judgement: regressi
     """Compare; on FAIL add the case to the run's report (tests/_diffs/index.html, written at
     the end of the run, when `config` is given) and raise AssertionError with the numbers."""
     result = compare_to(image, reference, judgement.tolerance)
+    # the run compared: its report is rewritten (or a stale one removed) at the end
+    entries = pytest_plugin.session_of(config).page(pytest_plugin.report_page(config)) if config else None
     if result.verdict is Verdict.FAIL:
         where = ""
-        if config is not None:
-            page = pytest_plugin.report_page(config)
-            pytest_plugin.session_of(config).page(page).append(
-                pytest_plugin.failure_entry(name, result, image, reference, judgement, accept or ""))
-            where = f"; side by side in {page}"
+        if entries is not None:
+            entries.append(pytest_plugin.failure_entry(name, result, image, reference, judgement, accept or ""))
+            where = f"; side by side in {pytest_plugin.report_page(config)}"
         raise AssertionError(
             f"{name}: {result.reason()}; max error {result.max_error:.4g} at ({result.max_x}, {result.max_y}), "
             f"mean {result.mean_error:.3g}, {result.percent_fail:.3f}% pixels over {judgement.tolerance.fail:.4g} "
