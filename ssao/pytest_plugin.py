@@ -18,7 +18,6 @@ ini options (pytest.ini / pyproject's [tool.pytest.ini_options]):
 from __future__ import annotations
 
 import json
-import os
 import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +27,7 @@ import pytest
 
 from . import imagediff, regression, report
 
-_KEY = pytest.StashKey["Session"]() if hasattr(pytest, "StashKey") else None
+_KEY = pytest.StashKey["Session"]()
 
 
 def pytest_addoption(parser):
@@ -215,7 +214,9 @@ class ImageCheck:
                         f"{accept_command(self.request.node.nodeid)}", pytrace=False)
         recorded = regression.read_json(self.folder / regression.RENDERER_FILE)
         spreads = regression.SpreadTable.load(self.folder / regression.SPREAD_FILE)
-        j = regression.judge(name, recorded, now, spreads, fallback=tolerance or bundled_tolerance())
+        j = regression.judge(name, recorded, now, spreads, fallback=tolerance or bundled_tolerance(),
+                             fallback_why="the test's own tolerance" if tolerance else
+                             "ssao's cross-renderer spread, measured on its own cases")
         result = regression.compare(image, ref, j.tolerance)
         page = report_page(self.config)
         entries = self.session.page(page)

@@ -226,7 +226,7 @@ class Judgement:
 
 
 def judge(case_id: str, recorded: dict | None, now: dict, spreads: SpreadTable | None,
-          fallback: Tolerance | None = None) -> Judgement:
+          fallback: Tolerance | None = None, fallback_why: str = "the test's own tolerance") -> Judgement:
     """The mode and tolerance of a case: exact on the recorded renderer; elsewhere from the
     case's measured spread, else `fallback` (a caller's own), else the largest spread measured
     over all cases (a case never measured is judged as the worst measured one)."""
@@ -237,7 +237,7 @@ def judge(case_id: str, recorded: dict | None, now: dict, spreads: SpreadTable |
         if s is not None:
             return Judgement("tolerance", tolerance_from_spread(s), f"spread {where}")
     if fallback is not None:
-        return Judgement("tolerance", fallback, "the test's own tolerance (no measured spread for it)")
+        return Judgement("tolerance", fallback, f"{fallback_why}; no spread measured for it")
     if spreads is not None and spreads.cases:
         env = CaseSpread.envelope(s for per in spreads.cases.values() for s in per.values())
         return Judgement("tolerance", tolerance_from_spread(env), "no spread measured for this case: the largest "
