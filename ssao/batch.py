@@ -107,6 +107,16 @@ def lp_num_threads(workers: int, environ=None, cores: int | None = None) -> int 
     return max(1, cores // max(1, workers))
 
 
+def llvmpipe_threads() -> int | None:
+    """How many rasterizer threads llvmpipe runs in this process (its threads are named
+    llvmpipe-N), where /proc says; None elsewhere. What LP_NUM_THREADS did, as Mesa read it."""
+    try:
+        names = [Path(t, "comm").read_text().strip() for t in Path("/proc/self/task").iterdir()]
+    except OSError:
+        return None
+    return sum(1 for n in names if n.startswith("llvmpipe-"))
+
+
 # --- jobs --------------------------------------------------------------------------------
 
 @dataclass
@@ -154,6 +164,7 @@ class WorkerState:
         self.cache_size = max(1, int(cache_size))
         self._renderer = None
         self._scenes: OrderedDict = OrderedDict()
+        self.last_cached = False  # whether the last scene() came from the cache
 
     @property
     def renderer(self):
@@ -174,6 +185,7 @@ class WorkerState:
         name = plan.scene_path.name
         key = (name if files is not None else str(plan.scene_path), scene_sha, tuple(sorted(kwargs.items())))
         scene = self._scenes.get(key)
+        self.last_cached = scene is not None
         if scene is not None:
             self._scenes.move_to_end(key)
             return scene
@@ -205,8 +217,9 @@ class WorkerState:
             return failure(task.index, f"this worker has ssao {ssao_version()}, the client {task.version}", me)
         t0 = time.perf_counter()
         try:
-            scene, camera = place_camera(task.plan, self.scene(task.plan, task.scene_sha, files))
-            t1 = time.perf_counter()
+            scene = self.scene(task.plan, task.scene_sha, files)
+            t1 = t0 if self.last_cached else time.perf_counter()  # load_s 0: the scene was kept
+            scene, camera = place_camera(task.plan, scene)
             frame, items = render_plan(self.renderer, task.plan, scene, camera)
             t2 = time.perf_counter()
             encoded = [(path, images.encode_image(path, array, epoch=task.epoch)) for path, array in items]
@@ -218,6 +231,7 @@ class WorkerState:
             msg = (str(exc).splitlines() or [""])[0]
             return failure(task.index, f"internal error: {type(exc).__name__}: {msg}", me)
         return {"index": task.index, "ok": True, "error": None, "outputs": encoded, "worker": me,
+                "gl_threads": llvmpipe_threads(),
                 "timings": {"load_s": t1 - t0, "render_s": t2 - t1, "encode_s": t3 - t2,
                             "passes_ms": dict(frame.timings)}}
 
@@ -628,7 +642,7 @@ def run_batch(jobs: list[Job], out_dir, *, workers: int = 1, scheduler: str | No
                     "scene_sha256": job.scene_sha, "ssao_version": version,
                     "outputs": {k: _rel(p, out) for k, p in paths.items()} if ok else {},
                     "sha256": hashes, "timings": timings, "error": error, "attempts": attempts,
-                    "worker": result.get("worker", ""),
+                    "worker": result.get("worker", ""), "gl_threads": result.get("gl_threads"),
                     "finished": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                 })
             if ok:

@@ -42,6 +42,21 @@ def scene_files(scene_path: str | Path) -> list[Path]:
     return list(dict.fromkeys(out))
 
 
+READY_TIMEOUT_S = 30.0  # the most start() waits for watchfiles to have its watches in place
+
+
+class _ReadyStop:
+    """watchfiles' stop event, which also says when its watches are in place: watchfiles asks it
+    is_set() first from its watch loop, after it registered every watch."""
+
+    def __init__(self, stop: threading.Event, ready: threading.Event):
+        self.stop, self.ready = stop, ready
+
+    def is_set(self) -> bool:
+        self.ready.set()
+        return self.stop.is_set()
+
+
 class ChangeWatcher:
     """Reports changed files under a shader folder (recursively) and among a few single files
     (watched through their folders, non-recursively, so an editor's save-by-rename is seen
@@ -54,6 +69,7 @@ class ChangeWatcher:
         self.ignore = {Path(f).resolve() for f in ignore}
         self._queue: queue.Queue = queue.Queue()
         self._stop = threading.Event()
+        self._ready: list[threading.Event] = []
         self._threads: list[threading.Thread] = []
         self._opts = dict(step=step_ms, debounce=debounce_ms, force_polling=force_polling, rust_timeout=1000,
                           raise_interrupt=False)
@@ -68,15 +84,17 @@ class ChangeWatcher:
     def _files_filter(self, change, path: str) -> bool:
         return Path(path).resolve() in self.files
 
-    def _pump(self, paths, recursive, flt):
+    def _pump(self, paths, recursive, flt, ready):
         import watchfiles
 
         try:
-            for changes in watchfiles.watch(*paths, watch_filter=flt, stop_event=self._stop, recursive=recursive,
-                                            **self._opts):
+            for changes in watchfiles.watch(*paths, watch_filter=flt, stop_event=_ReadyStop(self._stop, ready),
+                                            recursive=recursive, **self._opts):
                 self._queue.put({Path(p) for _, p in changes})
         except Exception as exc:  # a vanished folder, a watch limit: tell the main thread
             self._queue.put(exc)
+        finally:
+            ready.set()
 
     def start(self) -> "ChangeWatcher":
         try:
@@ -91,9 +109,15 @@ class ChangeWatcher:
         if parents:
             jobs.append((parents, False, self._files_filter))
         for paths, recursive, flt in jobs:
-            t = threading.Thread(target=self._pump, args=(paths, recursive, flt), daemon=True, name="ssao-watch")
+            ready = threading.Event()
+            t = threading.Thread(target=self._pump, args=(paths, recursive, flt, ready), daemon=True,
+                                 name="ssao-watch")
             t.start()
             self._threads.append(t)
+            self._ready.append(ready)
+        # Back only once the watches are in place: an edit made right after start() is seen.
+        for ready in self._ready:
+            ready.wait(READY_TIMEOUT_S)
         return self
 
     def wait(self, timeout: float | None = None, settle: float = 0.05) -> set[Path]:

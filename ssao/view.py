@@ -32,6 +32,7 @@ ZOOM_PER_WHEEL_STEP = 1.1
 KEY_STEP = 0.02            # A/D, W/S, Q/E move the model by this fraction of the scene diagonal
 SETTLE_S = 0.2             # the camera counts as stopped after this long without motion
 IDLE_WAIT_S = 1.0 / 30.0   # the loop's event wait while nothing needs rendering
+PENDING_MAX_FRAMES = 4     # frames the view's input waits for ImGui to take the events before it
 SIGNIFICANT = 10           # digits kept of each camera control, so the printed flags are exact
 
 KEYS_HELP = (  # two columns under the view: the first five, then the rest
@@ -265,7 +266,8 @@ class ViewApp:
         self.frames = self.renders = self.previews = 0
         self.drag = None                          # (button, x, y) of a drag in the view
         self.cursor = (0.0, 0.0)                  # the cursor as the events so far leave it
-        self.pending: list = []                   # keys and reloads from callbacks
+        self.pending: list = []                   # the view's input from callbacks, in order: (what, args)
+        self.pending_frames = 0                   # frames the oldest pending input has waited
         self.rects: dict = {}                     # panel widget -> window rectangle
 
     # --- scene, camera, settings ---------------------------------------------------------
@@ -553,10 +555,46 @@ class ViewApp:
         io_ = self.imgui.get_io()
         return bool(io_.want_capture_mouse if what == "mouse" else io_.want_capture_keyboard)
 
+    def _over_view(self) -> bool:
+        """Whether a mouse event belongs to the 3D view: the cursor, where this event finds it
+        (the cursor callbacks before it moved it there), is over the view, and no panel widget
+        holds the mouse (a slider being dragged) nor is a popup open. Not ImGui's hover state,
+        which is the previous frame's: a fast move onto the panel and a scroll would zoom."""
+        x, y = self.cursor
+        w, h = self.view_size
+        if not (0 <= x < w and 0 <= y < h):
+            return False
+        imgui = self.imgui
+        return not (imgui.is_any_item_active() or imgui.is_popup_open("", imgui.PopupFlags_.any_popup_id))
+
     def _on_key(self, window, key, scancode, action, mods) -> None:
         if action not in (self.glfw.PRESS, self.glfw.REPEAT) or self._wants("keyboard"):
             return
-        self.pending.append((key, mods, action))
+        self.pending.append(("key", (key, mods, action)))
+
+    def handle_pending(self) -> None:
+        """The view's input, in the order it came, once ImGui has taken every event queued before
+        it: ImGui spreads a click over two frames, and a key after a click on the panel (F12,
+        Ctrl+S) must see the click's effect. Called after the panel is drawn; input waits at
+        most a few frames (continuous mouse motion would keep ImGui's queue from emptying)."""
+        if not self.pending:
+            return
+        drained = self.imgui.get_current_context().input_events_queue.size() == 0
+        self.pending_frames += 1
+        if not drained and self.pending_frames < PENDING_MAX_FRAMES:
+            return
+        todo, self.pending, self.pending_frames = self.pending, [], 0
+        for what, args in todo:
+            if what == "key":
+                self.handle_key(*args)
+            elif what == "zoom":
+                self.move_camera(self.controls.zoomed(args))
+            elif what == "orbit":
+                self.move_camera(self.controls.orbited(*args))
+            elif what == "pan" and self.camera is not None:
+                centre = np.asarray(self.scene.centre, dtype=float) + self.controls.translate
+                delta = pan_delta(self.camera, centre, *args, self.view_size[1])
+                self.move_camera(self.controls.moved(delta, self.decimals))
 
     def handle_key(self, key, mods, action) -> None:
         g = self.glfw
@@ -582,13 +620,13 @@ class ViewApp:
                 self.move_camera(self.controls.moved(delta, self.decimals))
 
     def _on_scroll(self, window, dx, dy) -> None:
-        if not self._wants("mouse"):
-            self.move_camera(self.controls.zoomed(dy))
+        if self._over_view():
+            self.pending.append(("zoom", dy))
 
     def _on_button(self, window, button, action, mods) -> None:
         g = self.glfw
         x, y = self.cursor  # where the button went down, not where the cursor is by now
-        if action == g.PRESS and self.drag is None and not self._wants("mouse") and x < self.view_size[0]:
+        if action == g.PRESS and self.drag is None and self._over_view():
             self.drag = (button, x, y)
         elif action == g.RELEASE and self.drag is not None and self.drag[0] == button:
             self.drag = None
@@ -601,11 +639,9 @@ class ViewApp:
         dx, dy = x - x0, y - y0
         self.drag = (button, x, y)
         if button == self.glfw.MOUSE_BUTTON_LEFT:
-            self.move_camera(self.controls.orbited(dx, dy))
-        elif button == self.glfw.MOUSE_BUTTON_MIDDLE and self.camera is not None:
-            centre = np.asarray(self.scene.centre, dtype=float) + self.controls.translate
-            delta = pan_delta(self.camera, centre, dx, dy, self.view_size[1])
-            self.move_camera(self.controls.moved(delta, self.decimals))
+            self.pending.append(("orbit", (dx, dy)))
+        elif button == self.glfw.MOUSE_BUTTON_MIDDLE:
+            self.pending.append(("pan", (dx, dy)))
 
     # --- file watching -------------------------------------------------------------------
     def _start_watch(self) -> None:
@@ -797,14 +833,11 @@ class ViewApp:
         glfw, imgui, args = self.glfw, self.imgui, self.args
         t_first = None
         while True:
-            busy = self.dirty or args.spin or (self.frame is None and self.shown_key is not None)
+            busy = self.dirty or args.spin or self.pending or (self.frame is None and self.shown_key is not None)
             if busy:
                 glfw.poll_events()
             else:
                 glfw.wait_events_timeout(IDLE_WAIT_S)
-            for key, mods, action in self.pending:
-                self.handle_key(key, mods, action)
-            self.pending.clear()
             self.poll_watch()
             if args.spin:
                 self.move_camera(self.controls.orbited(-args.spin / ORBIT_DEG_PER_PIXEL, 0.0))
@@ -813,6 +846,7 @@ class ViewApp:
             imgui.new_frame()
             fb_w, fb_h = glfw.get_framebuffer_size(self.window)
             self.draw_panel((fb_w, fb_h))
+            self.handle_pending()
             imgui.render()
             self.render_if_needed()
             self.renderer.make_current()

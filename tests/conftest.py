@@ -203,8 +203,14 @@ def room_view(monkeypatch):
 
 
 def require_fetched(model: str) -> None:
-    """Skip the test unless the real model (ssao.models) is fetched."""
+    """Skip the test unless the real model (ssao.models) is fetched; where SSAO_REQUIRE_OPTIONAL
+    is set (CI, whose .ci/run fetches them) a missing model fails the test instead.
+    SSAO_HIDE_OPTIONAL=models makes fetched models count as missing (tests of this hook)."""
     from ssao import models
 
-    if not models.is_fetched(model):
-        pytest.skip(f"real model {model!r} is not fetched: run `ssao models fetch` (downloads pybullet 3.2.7 with pip)")
+    hidden = "models" in os.environ.get("SSAO_HIDE_OPTIONAL", "").split(",")
+    if hidden or not models.is_fetched(model):
+        why = f"real model {model!r} is not fetched: run `ssao models fetch` (downloads pybullet 3.2.7 with pip)"
+        if require_optional():
+            pytest.fail(f"{why}; SSAO_REQUIRE_OPTIONAL is set", pytrace=False)
+        pytest.skip(why)

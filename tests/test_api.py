@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import ssao
+import ssao.api  # the module itself: ssao.api is not imported by `import ssao` alone
 from ssao.camera import Camera, look_at
 from ssao.errors import UserError
 from ssao.pipeline import scene_camera

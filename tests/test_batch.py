@@ -233,6 +233,19 @@ def test_local_batch_equals_ssao_render_byte_for_byte(local_run):
     assert [r["status"] for r in recs] == ["ok", "ok"]
     assert {r["line"]: r["outputs"]["ao_out"] for r in recs if "ao_out" in r["outputs"]} == {1: "aov/nave_ao.exr"}
     assert all(r["timings"]["render_s"] > 0 and "scene3d" in r["timings"]["passes_ms"] for r in recs)
+    # each of the two workers ran llvmpipe on its share of the cores (LP_NUM_THREADS), as Mesa counts
+    # its rasterizer threads in the worker
+    from ssao.batch import lp_num_threads
+
+    assert [r["gl_threads"] for r in recs] == [lp_num_threads(2, environ={})] * 2, recs
+
+
+def test_a_workers_llvmpipe_threads_are_the_users_lp_num_threads_where_set(cli, tmp_path):
+    write_jobs(tmp_path / "jobs.jsonl", [{"scene": "room", "size": "32x24", "output": "a.png"}])
+    r = run_cli("batch", tmp_path / "jobs.jsonl", "--out", tmp_path / "out", "--workers", "2",
+                env={"LP_NUM_THREADS": "3"})
+    assert r.returncode == 0, r.stderr
+    assert [rec["gl_threads"] for rec in manifest(tmp_path / "out")] == [3]
 
 
 def test_dask_local_cluster_with_two_workers_equals_the_local_run(local_run, cli, tmp_path, monkeypatch):

@@ -170,19 +170,88 @@ def test_egl_and_osmesa_agree():
     assert np.abs(a.color - b.color).max() <= 1 / 255 + 1e-6
 
 
-def test_render_cli_writes_image(tmp_path):
-    out = tmp_path / "r.png"
-    r = run_cli("render", "spheres", "-o", out, "--size", "64x48", "--ao-out", tmp_path / "ao.exr",
-                "--depth-out", tmp_path / "d.exr", "--normal-out", tmp_path / "n.png", "--color-out", tmp_path / "c.png")
-    assert r.returncode == 0, r.stderr
+def _api_frame(renderer, scene_name, size, **flat):
+    w, h = size
+    scene, cam = scene_camera(load_scene(scene_name))
+    return renderer.render(scene, cam, RenderSettings(width=w, height=h).with_overrides(**flat))
+
+
+def _png(values):
+    """What an 8-bit PNG holds for float values: round(clip(v) * 255) / 255."""
+    return np.rint(np.clip(values, 0.0, 1.0) * 255.0) / 255.0
+
+
+def test_render_cli_writes_each_output_with_its_documented_mapping(tmp_path, renderer):
+    """Every output of `ssao render` read back and checked against the Python API's frame of
+    the same settings: -o the composite (colour x AO), --ao-out the AO, --depth-out the linear
+    depth (raw in EXR, / the farthest surface in PNG, background 0), --normal-out the eye-space
+    normals (raw in EXR, n*0.5+0.5 in PNG, background 0), --color-out Scene3D's colour before AO."""
     from ssao.images import read_image
 
-    img = read_image(out)
-    assert img.shape[:2] == (48, 64)
-    ao = read_image(tmp_path / "ao.exr")
-    assert ao.dtype == np.float32 and 0.0 <= ao.min() and ao.max() <= 1.0 and ao.min() < 0.99
-    d = read_image(tmp_path / "d.exr")
-    assert d.max() > 0 and (d == 0).any()  # surfaces and background
+    out = {k: tmp_path / f"{k}.{ext}" for k, ext in (("main", "png"), ("main_f", "exr"), ("ao", "exr"),
+                                                      ("ao_p", "png"), ("d", "exr"), ("d_p", "png"), ("n", "exr"),
+                                                      ("n_p", "png"), ("c", "png"))}
+    for flags in (["-o", out["main"], "--ao-out", out["ao"], "--depth-out", out["d"], "--normal-out", out["n"],
+                   "--color-out", out["c"]],
+                  ["-o", out["main_f"], "--ao-out", out["ao_p"], "--depth-out", out["d_p"], "--normal-out",
+                   out["n_p"]]):
+        r = run_cli("render", "spheres", "--size", "64x48", *flags)
+        assert r.returncode == 0, r.stderr
+    f = _api_frame(renderer, "spheres", (64, 48))
+    fg = f.depth > 0
+    assert fg.any() and (~fg).any()
+    # the composite: 8-bit in PNG, float in EXR, and it is colour x AO
+    assert np.array_equal(read_image(out["main_f"]), f.color)
+    assert np.abs(read_image(out["main"]) - _png(f.color)).max() < 1e-6
+    assert np.allclose(f.color, f.scene_color * f.ao[..., None], atol=1e-6)
+    # AO: raw in EXR, 8-bit in PNG; somewhere occluded
+    ao = read_image(out["ao"])[..., 0]
+    assert np.array_equal(ao, f.ao) and ao.min() < 0.9
+    assert np.abs(read_image(out["ao_p"])[..., 0] - _png(f.ao)).max() < 1e-6
+    # depth: raw eye depth in EXR; in PNG divided by the farthest surface, background 0
+    assert np.array_equal(read_image(out["d"])[..., 0], f.depth)
+    d_png = read_image(out["d_p"])[..., 0]
+    assert np.abs(d_png - _png(np.where(fg, f.depth / f.depth[fg].max(), 0.0))).max() < 1e-6
+    assert d_png[~fg].max() == 0.0 and d_png.max() == 1.0
+    # normals: raw in EXR; n*0.5+0.5 in PNG (a camera-facing normal (0, 0, 1) is (0.5, 0.5, 1)), background 0
+    assert np.array_equal(read_image(out["n"]), f.normal)
+    n_png = read_image(out["n_p"])
+    assert np.abs(n_png - np.where(fg[..., None], _png(f.normal * 0.5 + 0.5), 0.0)).max() < 1e-6
+    assert (n_png[~fg] == 0).all() and n_png[fg].min() >= 0.0 and (n_png[fg][:, 2] > 0.5).all()
+    # the colour before AO: Scene3D's colour, lighter than the composite where the AO darkens
+    c = read_image(out["c"])
+    assert np.abs(c - f.scene_color).max() < 1e-6
+    dark = fg & (f.ao < 0.8)
+    assert dark.sum() > 5 and (c[dark].sum(-1) > read_image(out["main"])[dark].sum(-1) + 0.05).all()
+
+
+def test_render_json_and_timings_report_the_render(tmp_path):
+    import json
+
+    out = tmp_path / "r.png"
+    r = run_cli("render", "room", "--size", "48x36", "-o", out, "--json", "--ao-out", tmp_path / "a.png")
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert j["outputs"] == {"output": str(out), "ao": str(tmp_path / "a.png")} and j["size"] == [48, 36]
+    assert {"scene3d", "composite"} <= set(j["timings_ms"]) and all(v >= 0 for v in j["timings_ms"].values())
+    assert j["radius"] > 0 and len(j["camera"]["pose"]) == 4 and 0 < j["camera"]["znear"] < j["camera"]["zfar"]
+    r = run_cli("render", "room", "--size", "48x36", "-o", out, "--timings")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert lines[0].split() == ["pass", "ms"] and lines[-1] == str(out)
+    rows = {ln.split()[0]: float(ln.split()[1]) for ln in lines[1:-1]}
+    assert "scene3d" in rows and "composite" in rows and "total" in rows
+    assert abs(rows["total"] - sum(v for k, v in rows.items() if k != "total")) < 0.01 * len(rows)
+
+
+def test_info_json_without_a_scene_describes_the_renderer():
+    import json
+
+    r = run_cli("info", "--json")
+    assert r.returncode == 0, r.stderr
+    j = json.loads(r.stdout)
+    assert "llvmpipe" in j["renderer"].lower() or j["renderer"]
+    assert j["gl_version"].startswith("4.") and j["max_texture_size"] >= 4096 and j["max_samples"] >= 1
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -240,6 +240,18 @@ def test_cli_failpercent_and_hardfail(capsys, files):
     assert code == 2
 
 
+def test_cli_warnpercent_and_hardwarn(capsys, files):
+    # one pixel of 100 differs by 0.2: past --warn on 1 % of the pixels
+    loose = ("--fail", "0.5", "--failpercent", "100")
+    assert run_cli(capsys, files["a"], files["b"], *loose, "--warnpercent", "1")[0] == 0
+    assert run_cli(capsys, files["a"], files["b"], *loose, "--warnpercent", "0.5")[0] == 1
+    assert run_cli(capsys, files["a"], files["b"], *loose, "--warnpercent", "1", "--hardwarn", "0.1")[0] == 1
+    code, out, _ = run_cli(capsys, files["a"], files["b"], *loose, "--warnpercent", "1", "--hardwarn", "0.3")
+    assert code == 0 and out.strip().splitlines()[-1].startswith("PASS")
+    code, out, _ = run_cli(capsys, files["a"], files["b"], *loose, "--warnpercent", "1", "--hardwarn", "0.1")
+    assert out.strip().splitlines()[-1] == "WARN: max error 0.2 over hardwarn 0.1"
+
+
 def test_cli_rgb_vs_rgba_ignores_alpha(capsys, files):
     code, out, _ = run_cli(capsys, files["a"], files["rgba"])
     assert code == 0 and "alpha channel of B ignored" in out

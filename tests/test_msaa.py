@@ -124,12 +124,41 @@ def test_coverage_mode_warns(tmp_path):
     assert r.returncode == 0 and "warning:" in r.stderr and "coverage" in r.stderr
 
 
-@pytest.mark.parametrize("view", ["edges", "depth", "normals", "ao-raw", "ao", "color"])
-def test_debug_views(tmp_path, view):
-    out = tmp_path / f"{view}.png"
-    r = run_cli("render", "room", "--msaa", "4", "--size", "64x48", "--debug-view", view, "-o", out)
-    assert r.returncode == 0, r.stderr
+@pytest.mark.parametrize("view", ["edges", "depth", "normals", "ao-raw", "ao", "color", "depth2"])
+def test_debug_views(tmp_path, view, renderer):
+    """Each --debug-view writes its buffer (read back here as EXR, the values unquantized),
+    the same as the Python API's frame: edges the MSAA mask (1 on silhouettes, 0 else), depth
+    and depth2 the linear depth / the farthest surface, normals n*0.5+0.5 (background 0),
+    ao-raw the AO before blur, ao the final AO, color Scene3D's colour."""
     from ssao.images import read_image
 
+    out = tmp_path / f"{view}.exr"
+    extra = ["--depth-layers", "2"] if view == "depth2" else []
+    r = run_cli("render", "room", "--msaa", "4", "--size", "64x48", "--debug-view", view, "-o", out, *extra)
+    assert r.returncode == 0, r.stderr
     img = read_image(out)
-    assert img.std() > 0.01  # not a blank image
+    scene, cam = scene_camera(load_scene("room"))
+    s = RenderSettings(width=64, height=48).with_overrides(msaa="4", depth_layers=2 if extra else 1)
+    f = renderer.render(scene, cam, s)
+    fg = f.depth > 0
+    want = {
+        "edges": lambda: f.edges,
+        "depth": lambda: np.where(fg, f.depth / f.depth[fg].max(), 0.0),
+        "depth2": lambda: np.where(f.depth2 > 0, f.depth2 / f.depth2.max(), 0.0),
+        "normals": lambda: np.where(fg[..., None], f.normal * 0.5 + 0.5, 0.0),
+        "ao-raw": lambda: f.ao_raw,
+        "ao": lambda: f.ao,
+        "color": lambda: f.scene_color,
+    }[view]()
+    want = np.asarray(want, dtype=np.float32)
+    if want.ndim == 2:
+        want = want[..., None]
+    assert img.shape == want.shape, (img.shape, want.shape)
+    assert np.abs(img - want).max() < 1e-6
+    if view == "edges":
+        assert set(np.unique(img)) == {0.0, 1.0} and 0 < img.mean() < 0.5
+    if view == "normals":
+        assert (img[~fg] == 0).all()
+        assert (img[fg][:, 2] > 0.5).mean() > 0.98  # visible faces face the camera (grazing ones ~0.5)
+    if view == "depth2":
+        assert (f.depth2 > 0).any() and not np.array_equal(f.depth2, f.depth)

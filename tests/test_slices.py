@@ -313,17 +313,33 @@ def test_cli_bad_input_is_one_error_line(tmp_path, args, msg):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_cli_render_writes_bent_normals(tmp_path):
+def test_cli_render_writes_bent_normals(tmp_path, renderer):
+    """--bent-normal-out writes the frame's bent normals (raw in EXR, n*0.5+0.5 in PNG): the
+    Python API's for the same settings, not the plain normals, which they leave where occluded."""
     from ssao.images import read_image
 
-    out, bent = tmp_path / "x.png", tmp_path / "bent.exr"
-    r = run_cli("render", "room", "--size", "48x36", "-o", out, "--technique", "bitmask", "--bent-normal-out", bent,
-                "--half-res")
-    assert r.returncode == 0, r.stderr
+    out, bent, png = tmp_path / "x.png", tmp_path / "bent.exr", tmp_path / "bent.png"
+    for path in (bent, png):
+        r = run_cli("render", "room", "--size", "48x36", "-o", out, "--technique", "bitmask", "--bent-normal-out",
+                    path, "--half-res")
+        assert r.returncode == 0, r.stderr
     b = read_image(bent)
     assert b.shape == (36, 48, 3)
     n = np.linalg.norm(b, axis=-1)
     assert ((np.abs(n - 1) < 1e-3) | (n == 0)).all() and (n > 0).mean() > 0.5
+    scene, cam = scene_camera(load_scene("room"))
+    f = renderer.render(scene, cam, RenderSettings(width=48, height=36).with_overrides(technique="bitmask",
+                                                                                       half_res=True),
+                        bent_normals=True)
+    assert np.array_equal(b, f.bent_normal)
+    fg = f.depth > 0
+    want = np.where(fg[..., None], np.rint(np.clip(f.bent_normal * 0.5 + 0.5, 0, 1) * 255) / 255, 0)
+    assert np.abs(read_image(png) - want).max() < 1e-6
+    occluded = fg & (f.ao < np.percentile(f.ao[fg], 5))  # the darkest twentieth
+    assert occluded.sum() > 10
+    # where the AO is dark the bent normal leans off the surface normal, by degrees on average
+    cos = np.sum(b * f.normal / np.linalg.norm(f.normal, axis=-1, keepdims=True).clip(1e-6), -1)
+    assert np.degrees(np.arccos(np.clip(cos[occluded], -1, 1))).mean() > 5
 
 
 def test_dual_layer_hook_takes_the_backs_from_a_second_depth_layer(renderer):

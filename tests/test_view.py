@@ -394,9 +394,11 @@ class View:
         self.display = display
         self.out: list[str] = []
         self.err: list[str] = []
-        for stream, sink in ((self.proc.stdout, self.out), (self.proc.stderr, self.err)):
-            threading.Thread(target=lambda s=stream, k=sink: [k.append(line.rstrip("\n")) for line in s],
-                             daemon=True).start()
+        self.readers = [threading.Thread(target=lambda s=stream, k=sink: [k.append(line.rstrip("\n")) for line in s],
+                                         daemon=True) for stream, sink in ((self.proc.stdout, self.out),
+                                                                           (self.proc.stderr, self.err))]
+        for t in self.readers:
+            t.start()
 
     def wait_for(self, sink, text, timeout=60.0):
         end = time.monotonic() + timeout
@@ -409,10 +411,8 @@ class View:
         raise AssertionError(f"no line with {text!r}: out {self.out}, err {self.err}")
 
     def xdotool(self, *args):
-        wid = subprocess.run(["xdotool", "search", "--name", "^ssao view"], capture_output=True, text=True,
-                             env=dict(os.environ, DISPLAY=self.display), timeout=10).stdout.split()
-        assert wid, "no ssao view window"
-        cmd = [str(a).replace("WID", wid[0]) for a in args]
+        wid = self.window_id()
+        cmd = [str(a).replace("WID", wid) for a in args]
         subprocess.run(["xdotool", *cmd], check=True, env=dict(os.environ, DISPLAY=self.display), timeout=20)
 
     def close(self, timeout=60.0) -> int:
@@ -421,7 +421,35 @@ class View:
         finally:
             if self.proc.poll() is None:
                 self.proc.kill()
-            time.sleep(0.05)  # let the reader threads take the last lines
+            for t in self.readers:  # they end at the pipes' end: every line is in
+                t.join(timeout=30)
+
+    def window_id(self) -> str:
+        wid = subprocess.run(["xdotool", "search", "--name", "^ssao view"], capture_output=True, text=True,
+                             env=dict(os.environ, DISPLAY=self.display), timeout=10).stdout.split()
+        assert wid, "no ssao view window"
+        return wid[0]
+
+    def screen(self) -> np.ndarray:
+        """The window as the X server shows it now (uint8 RGB), cut out of the screen."""
+        from PIL import ImageGrab
+
+        geo = subprocess.run(["xdotool", "getwindowgeometry", "--shell", self.window_id()], capture_output=True,
+                             text=True, env=dict(os.environ, DISPLAY=self.display), timeout=10).stdout
+        g = dict(line.split("=", 1) for line in geo.split())
+        x, y, w, h = (int(g[k]) for k in ("X", "Y", "WIDTH", "HEIGHT"))
+        return np.asarray(ImageGrab.grab(bbox=(x, y, x + w, y + h), xdisplay=self.display).convert("RGB"))
+
+    def wait_until_shown(self, want: np.ndarray, timeout=120.0) -> None:
+        """Wait until the window's top-left shows `want` (uint8 HxWx3), as drawn and swapped."""
+        h, w = want.shape[:2]
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            assert self.proc.poll() is None, f"ssao view exited {self.proc.returncode}: {self.err}"
+            if np.array_equal(self.screen()[:h, :w], want):
+                return
+            time.sleep(0.1)
+        raise AssertionError("the window never showed the expected image")
 
     def camera_flags(self) -> list[str]:
         """The camera the view printed on closing."""
@@ -521,18 +549,59 @@ def test_keys_mouse_and_panel_move_the_camera_and_change_settings(xdisplay, tmp_
 @pytest.mark.needs_system("xvfb", "xdotool")
 def test_a_moving_camera_is_previewed_and_refined_when_it_stops(xdisplay, tmp_path):
     # --preview-fps high enough that every 160x120 frame counts as slow
+    from ssao.scene import load_scene
+    from ssao.view import key_step
+
+    step = key_step(load_scene("room").diagonal)
+    ref = _render(tmp_path, "ref.png", "room", *SIZE, f"--translate={3 * step:g},0,0")
     v = View(xdisplay, "room", *SIZE, "--preview-fps", 1e6, "--window-screenshot", tmp_path / "window.png")
     v.wait_for(v.out, "opened room.glb")
     v.xdotool("mousemove", "--window", "WID", 80, 60, "key", "--delay", 100, "d", "d", "d")
-    time.sleep(1.0)  # stopped: the last preview is refined
+    # stopped: the last preview is refined, and the window shows the full frame
+    v.wait_until_shown(np.rint(images.read_image(ref) * 255).astype(np.uint8))
     v.xdotool("key", "Escape")
     assert v.close() == 0, v.err
     stats = next(line for line in v.out if line.startswith("view: "))
     previews = int(stats.split("(")[1].split()[0])
     assert previews >= 1, stats
-    ref = _render(tmp_path, "ref.png", "room", *SIZE, *v.camera_flags())
-    assert "--translate=0,0,0" not in v.camera_flags()
+    assert f"--translate={3 * step:g},0,0" in v.camera_flags()
     assert np.array_equal(images.read_image(tmp_path / "window.png")[:120, :160], images.read_image(ref))
+
+
+@pytest.mark.needs_system("xvfb", "xdotool")
+def test_a_fast_move_onto_the_panel_and_a_scroll_at_once_do_not_zoom(xdisplay, tmp_path):
+    """Each wheel and click goes where the cursor is at that event: moved onto the panel and
+    scrolled in one go (before a frame could see the cursor there), the wheel is the panel's;
+    moved back onto the view and scrolled or dragged at once, it is the view's."""
+    v = View(xdisplay, "room", *SIZE, cwd=tmp_path)
+    v.wait_for(v.out, "opened room.glb")
+    v.xdotool("mousemove", "--window", "WID", 400, 300)  # over the panel
+    # back onto the view and a drag there, in one go: it orbits (40 px: -10 degrees)
+    v.xdotool("mousemove", "--window", "WID", 80, 60, "mousedown", 1, "mousemove_relative", 40, 0, "mouseup", 1)
+    # onto the panel and two wheel steps up there, back onto the view and one down, in one go
+    v.xdotool("mousemove", "--window", "WID", 400, 300, "click", 4, "click", 4,
+              "mousemove", "--window", "WID", 80, 60, "click", 5)
+    v.xdotool("key", "Escape")
+    assert v.close() == 0, v.err
+    flags = v.camera_flags()
+    assert flags[0] == "--orbit=-10,0", flags
+    assert flags[1] == "--zoom" and abs(float(flags[2]) - 1 / 1.1) < 1e-5, flags  # the view's one step down
+
+
+@pytest.mark.needs_system("xvfb", "xdotool")
+def test_spin_orbits_each_frame_and_preview_fps_0_renders_every_frame_in_full(xdisplay, tmp_path):
+    shot = tmp_path / "shot.png"
+    v = View(xdisplay, "room", *SIZE, "--spin", 7, "--exit-after", 12, "--preview-fps", 0, "--screenshot", shot)
+    assert v.close() == 0, v.err
+    stats = next(line for line in v.out if line.startswith("view: "))
+    assert stats.startswith("view: 12 frames, 12 renders (0 previews)"), stats
+    assert v.camera_flags()[0] == "--orbit=84,0"  # 12 frames x 7 degrees
+    assert shot.read_bytes() == _render(tmp_path, "ref.png", "room", *SIZE, "--orbit=84,0").read_bytes()
+    # with a preview rate no frame can keep, the spinning camera is previewed
+    v = View(xdisplay, "room", *SIZE, "--spin", 7, "--exit-after", 12, "--preview-fps", 1e6)
+    assert v.close() == 0, v.err
+    stats = next(line for line in v.out if line.startswith("view: "))
+    assert int(stats.split("(")[1].split()[0]) >= 5, stats
 
 
 def test_preview_settings_are_smaller_and_cheaper():
@@ -566,8 +635,11 @@ def test_shader_typo_is_reported_with_file_line_and_survived(xdisplay, tmp_path,
     v.wait_for(v.out, "opened room.glb")
     typo_line = _typo(glsl)
     if how == "R":
-        time.sleep(0.3)
-        assert not any("bitmask.frag" in line for line in v.err)  # not watched: nothing until R
+        # a round trip through the window (F12 saves a screenshot, and says so) after the typo:
+        # not watched, it is not noticed until R
+        v.xdotool("mousemove", "--window", "WID", 80, 60, "key", "F12")
+        v.wait_for(v.out, "saved ")
+        assert not any("bitmask.frag" in line for line in v.err)
         v.xdotool("mousemove", "--window", "WID", 80, 60, "key", "r")
     line = v.wait_for(v.err, "bitmask.frag:")
     assert line.startswith("error: glsl/bitmask.frag:") and "not_declared_anywhere" in line, line

@@ -47,7 +47,7 @@ def test_watcher_sees_shader_scene_and_preset_edits_and_ignores_output_and_dotfi
     for f in (preset, scene):
         f.write_text("x")
     with ChangeWatcher(glsl_copy, [preset, scene], ignore=[output], debounce_ms=400) as w:
-        time.sleep(0.2)  # let the watches settle
+        # start() came back once the watches are in place: an edit now is seen
         (glsl_copy / "common" / "view.glsl").write_text("// edited\n")
         assert (glsl_copy / "common" / "view.glsl").resolve() in _wait(w)
         preset.write_text("directions = 4\n")
