@@ -22,12 +22,23 @@ test: $(STAMP)
 
 references: $(STAMP)
 	$(BIN)/python -m pytest -q -p no:randomly tests/test_regression.py --regenerate-references
+	cd examples/regression_project && ../../$(BIN)/python -m pytest -q -p no:randomly --ssao-regenerate
 
 # How far honest renderers differ from the references, per case (reference_images/spread.json,
 # its table in reference_images/README.md): llvmpipe variants, OSMesa, and Debian backports'
 # Mesa and zink where apt-get can fetch them. Run after `make references`; ~10 min, niced.
 spreads: $(STAMP)
 	$(BIN)/python tests/spreads.py
+
+# The mutation score (tests/mutants.py, catalogue in tests/mutant_catalogue.py): GLSL and
+# settings-to-uniforms mutants against the regression suite at 256 bits (exact mode) and 128
+# bits (tolerance mode), Python mutants against make test's files; tables into
+# reference_images/README.md and tests/README.md. Not part of make test: about 2.5 hours, niced.
+mutants: $(STAMP)
+	$(BIN)/python tests/mutants.py check
+	$(BIN)/python tests/mutants.py glsl
+	$(BIN)/python tests/mutants.py glsl --width 128
+	$(BIN)/python tests/mutants.py python --splice
 
 fuzz: $(STAMP)
 	SSAO_FUZZ_EXAMPLES=5000 $(BIN)/python -m pytest -q tests/test_fuzz.py

@@ -424,13 +424,13 @@ def _order_key(row):
 def _folder_summary(args, rows, in_a, in_b) -> tuple[str, int]:
     counts = {k: sum(1 for r in rows if r[1] == k) for k in ("FAIL", "WARN", "PASS", "MISSING", "MISMATCH")}
     identical = sum(1 for r in rows if r[3] is not None and r[3].identical)
-    only_a = sum(1 for r in rows if r[1] == "MISSING" and r[0] not in in_b)
+    only_a = sum(1 for r in rows if r[1] == "MISSING" and r[0] not in in_b)  # missing in B
     only_b = counts["MISSING"] - only_a
     failed = counts["FAIL"] + counts["MISSING"] + counts["MISMATCH"]
     code = EXIT_FAIL if failed else EXIT_WARN if counts["WARN"] else EXIT_PASS
     worst_rel, worst_verdict, _, worst = min(rows, key=_order_key)
     parts = [f"{len(rows)} images: {counts['FAIL']} failed, {counts['WARN']} warned, {counts['PASS']} passed "
-             f"({identical} identical)", f"{only_b} only in A, {only_a} only in B"]
+             f"({identical} identical)", f"{only_a} only in A, {only_b} only in B"]
     if counts["MISMATCH"]:
         parts.append(f"{counts['MISMATCH']} of different size or channels")
     if worst is None:

@@ -42,6 +42,7 @@ def folders(tmp_path):
     images.write_image(a / "slight.png", slight)
     images.write_image(b / "slight.png", base)
     images.write_image(a / "new.png", base)
+    images.write_image(a / "new2.png", base)
     images.write_image(b / "gone.exr", base[:, :, :1])
     (a / "manifest.jsonl").write_text("{}\n")  # not an image: not compared
     return a, b
@@ -54,21 +55,22 @@ def test_folders_are_matched_by_path_sorted_by_error_and_missing_ones_listed(fol
     assert r.returncode == 2, r.stderr  # a FAIL and two missing images
     lines = r.stdout.strip().splitlines()
     rows = [ln.split()[:2] for ln in lines[:-2]]
-    assert rows == [["MISSING", "gone.exr"], ["MISSING", "new.png"], ["FAIL", "sub/square.png"],
-                    ["WARN", "slight.png"], ["PASS", "same.png"]], lines
+    assert rows == [["MISSING", "gone.exr"], ["MISSING", "new.png"], ["MISSING", "new2.png"],
+                    ["FAIL", "sub/square.png"], ["WARN", "slight.png"], ["PASS", "same.png"]], lines
     summary = lines[-2]
-    assert summary.startswith("FAIL: 5 images: 1 failed, 1 warned, 1 passed (1 identical)"), summary
-    assert "1 only in A, 1 only in B" in summary and lines[-1] == f"report: {page}"
+    assert summary.startswith("FAIL: 6 images: 1 failed, 1 warned, 1 passed (1 identical)"), summary
+    assert "2 only in A, 1 only in B" in summary and lines[-1] == f"report: {page}"
     text = page.read_text()
     assert summary in text
     # sorted by error: the missing first, then the square (max 1 - base), the slight change
     order = [m for m in re.findall(r'<section class="entry" id="[^"]+" data-name="([^"]+)"', text)]
-    assert order == ["gone.exr", "new.png", "sub/square.png", "slight.png"], order
+    assert order == ["gone.exr", "new.png", "new2.png", "sub/square.png", "slight.png"], order
     assert "cp " + str(a / "sub" / "square.png") in text and "rm " + str(b / "gone.exr") in text
     # the JSON says the same
     j = json.loads(run_cli("diff", a, b, "--json", "--fail", "0.05", "--warn", "0.001").stdout)
     assert j["exit_code"] == 2 and j["summary"] == summary
-    assert [p["path"] for p in j["pairs"]] == ["gone.exr", "new.png", "sub/square.png", "slight.png", "same.png"]
+    assert [p["path"] for p in j["pairs"]] == ["gone.exr", "new.png", "new2.png", "sub/square.png", "slight.png",
+                                               "same.png"]
     square = next(p for p in j["pairs"] if p["path"] == "sub/square.png")
     assert square["fail_pixels"] == 12 * 14 and square["verdict"] == "FAIL"
 
@@ -83,6 +85,7 @@ def test_folder_exit_codes_follow_the_worst_pair(folders, tmp_path):
     shutil.copy(b / "gone.exr", a / "gone.exr")
     shutil.copy(b / "sub" / "square.png", a / "sub" / "square.png")
     (a / "new.png").unlink()
+    (a / "new2.png").unlink()
     r = run_cli("diff", a, b, "--warn", "0.001", "--fail", "0.05")
     assert r.returncode == 1, r.stdout  # only the slight change: WARN
     assert r.stdout.strip().splitlines()[-1].startswith("WARN: 4 images")
@@ -161,8 +164,8 @@ def test_the_folder_report_in_chromium_shows_the_images_and_numbers(folders, tmp
     r = run_cli("diff", a, b, "--report", page, "--fail", "0.05", "--warn", "0.001")
     assert r.returncode == 2
     shown = show(page, 1000, 2600)
-    assert all(loaded for _, _, loaded in shown.images) and len(shown.images) == 8, shown.images
-    assert 'data-images-loaded="8"' in shown.dom
+    assert all(loaded for _, _, loaded in shown.images) and len(shown.images) == 9, shown.images
+    assert 'data-images-loaded="9"' in shown.dom
     text = shown.text()
     summary = r.stdout.strip().splitlines()[-2]
     assert summary in text
