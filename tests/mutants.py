@@ -243,18 +243,7 @@ def python_table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-START, END = "<!-- mutation tables: written by make mutants -->", "<!-- end of mutation tables -->"
-
-
-def splice(path: Path, block: str) -> None:
-    text = path.read_text() if path.exists() else ""
-    block = f"{START}\n\n{block}\n\n{END}"
-    if START in text and END in text:
-        head, rest = text.split(START, 1)
-        text = head + block + rest.split(END, 1)[1]
-    else:
-        text = text.rstrip("\n") + "\n\n" + block + "\n"
-    path.write_text(text)
+TABLES_TAG = "mutation-tables"  # <!-- mutation-tables:begin --> ... :end in the two READMEs
 
 
 def tables_markdown(folder: Path) -> str:
@@ -299,8 +288,10 @@ def main(argv=None) -> int:
             print(python_table(results).splitlines()[-1])
     block = tables_markdown(args.out)
     if args.splice and block:
+        from ssao.evaluate import splice
+
         for path in (REPO / "reference_images" / "README.md", REPO / "tests" / "README.md"):
-            splice(path, block)
+            splice(path, block, TABLES_TAG)
     if args.set == "tables":
         print(block)
     return 0

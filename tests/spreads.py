@@ -177,14 +177,13 @@ def regression_describe(ident):
 
 # --- tables --------------------------------------------------------------------------------------
 
-START, END = "<!-- spread table: written by make spreads -->", "<!-- end of spread table -->"
+TABLE_TAG = "spread-table"  # <!-- spread-table:begin --> ... :end in reference_images/README.md
 
 
 def summary_markdown(table, order) -> str:
     from ssao.regression import CaseSpread, tolerance_from_spread
 
-    lines = [START, "",
-             f"Measured {table.about['date']} by `{table.about['command']}` on {table.about['machine']}; "
+    lines = [f"Measured {table.about['date']} by `{table.about['command']}` on {table.about['machine']}; "
              f"{len(table.cases)} cases, each compared level by level with its reference.", "",
              "| variant | how it was run | renderer | cases | identical | largest (levels) | cases with pixels >1 level off | worst share >1 level |",
              "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: |"]
@@ -202,18 +201,8 @@ def summary_markdown(table, order) -> str:
     t = tolerance_from_spread(env)
     lines += ["", f"Envelope over every case and variant: largest {env.max_levels} levels, at most "
                   f"{env.over_one_percent:.3g} % of a case's pixels more than one level off. Tolerance mode's "
-                  f"tolerance for an unmeasured case: {t.describe()}.", "", END]
+                  f"tolerance for an unmeasured case: {t.describe()}."]
     return "\n".join(lines)
-
-
-def splice(path: Path, block: str) -> None:
-    text = path.read_text()
-    if START in text and END in text:
-        head, rest = text.split(START, 1)
-        text = head + block + rest.split(END, 1)[1]
-    else:
-        text = text.rstrip("\n") + "\n\n" + block + "\n"
-    path.write_text(text)
 
 
 def main(argv=None) -> int:
@@ -292,7 +281,9 @@ def main(argv=None) -> int:
                   "(reference_images/spread.json, make spreads)", "envelope": list(astuple(env)),
          "variants": sorted(table.variants)}, indent=1) + "\n")
     block = summary_markdown(table, [n for n in all_variants if n in table.variants])
-    splice(SPREAD_FILE.parent / "README.md", block)
+    from ssao.evaluate import splice
+
+    splice(SPREAD_FILE.parent / "README.md", block, TABLE_TAG)
     print(block)
     return 0
 
