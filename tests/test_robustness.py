@@ -801,6 +801,15 @@ def _gl_loaded(pid: int) -> bool:
         return False
 
 
+def _rendering(pid: int) -> bool:
+    """Whether llvmpipe's rasterizer threads run in the process: its context is made and the
+    frame's passes are being drawn."""
+    try:
+        return any(Path(t, "comm").read_text().startswith("llvmpipe-") for t in Path(f"/proc/{pid}/task").iterdir())
+    except OSError:
+        return False
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_mid_render_leaves_no_partial_file(tmp_path, sig):
     out = tmp_path / "big.png"
@@ -808,11 +817,12 @@ def test_signal_mid_render_leaves_no_partial_file(tmp_path, sig):
     proc = subprocess.Popen([sys.executable, "-m", "ssao", "render", "nave", "-o", str(out), "--size", "1600x1200",
                              "--msaa", "4", "--directions", "16", "--steps", "16"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # once the GL library is mapped the scene is loaded and the render is under way
-    deadline = time.monotonic() + 30
-    while not _gl_loaded(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+    # once llvmpipe's threads run, the scene is loaded and the render is under way (a
+    # 1600x1200 frame with MSAA 4 takes seconds more)
+    deadline = time.monotonic() + 60
+    while not (_gl_loaded(proc.pid) and _rendering(proc.pid)) and proc.poll() is None \
+            and time.monotonic() < deadline:
         time.sleep(0.02)
-    time.sleep(0.5)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:  # finished first: then the file is whole
