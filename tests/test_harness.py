@@ -190,3 +190,14 @@ def test_the_stored_spread_allows_the_128_bit_llvmpipe_no_more_than_exact_mode()
     for case in CASES:
         j = regression.judge(case.id, MADE, ident, table)
         assert j.tolerance.hardfail <= 1.5 * LSB, (case.id, j.describe())
+
+
+def test_a_case_skips_only_for_a_missing_msaa_mode_and_says_which():
+    from types import SimpleNamespace
+
+    from test_regression import missing_feature
+
+    two = SimpleNamespace(supported_samples=lambda: [1, 2])
+    msaa4 = next(c for c in CASES if c.msaa == "4")
+    assert missing_feature(two, msaa4) == "needs 4x MSAA; this renderer supports 1, 2 samples"
+    assert missing_feature(two, next(c for c in CASES if c.msaa == "1")) is None
