@@ -175,6 +175,12 @@ def pytest_unconfigure(config):
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    # The order this run took (pytest-randomly's seed, in its header, which -q hides): a failure
+    # that depends on the order is repeated with this option.
+    if exitstatus not in (0, 5) and config.pluginmanager.hasplugin("randomly"):
+        seed = config.getoption("randomly_seed", None)
+        if seed not in (None, "default", "last"):
+            terminalreporter.write_line(f"random order: repeat it with -p randomly --randomly-seed={seed}")
     log = getattr(config, "_ssao_regen_log", None)
     if not log:
         return
