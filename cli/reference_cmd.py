@@ -16,7 +16,8 @@ def register(sub) -> None:
                     "can check both renderers saw the same surface. Prints the Monte Carlo noise.")
     add_scene_argument(p)
     p.add_argument("-o", "--output", default=None, metavar="OUT",
-                   help="AO image: .exr (float), .tif (16-bit) or .png (8-bit) (default: SCENE-NAME_reference.exr)")
+                   help="AO image: .exr (float), .tif (16-bit) or .png (8-bit) (default: the scene's name + "
+                        "_reference.exr: nave_reference.exr)")
     p.add_argument("--depth-out", default=None, metavar="PATH",
                    help="linear eye depth, 0 = background (raw in EXR, scaled to [0,1] in PNG/TIFF) "
                         "(default: OUT's stem + _depth + OUT's extension, next to OUT)")
@@ -63,7 +64,7 @@ def run(args) -> int:
     from ssao.errors import UserError
     from ssao.outputs import depth_display
     from ssao.reference import MAX_SPP, _embree
-    from ssao.refcache import cached_reference
+    from ssao.refcache import cache_path, cached_reference, plan_text
     from ssao.views import open_scene, scene_file
     from ssao.settings import RenderSettings, apply_flat
 
@@ -86,10 +87,14 @@ def run(args) -> int:
     _embree()
     scene, camera, _ = open_scene(args.scene, scene_index=args.scene_index, **camera_controls(args))
     w, h = settings.size
-    res, cached = cached_reference(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal), spp=args.spp,
-                                   weighting=args.weighting, attenuation=settings.ao.attenuation, seed=args.seed,
-                                   progress=not args.quiet, breakdown=args.breakdown, use_cache=args.cache,
-                                   cull_back_faces=args.cull_back_faces)
+    kw = dict(radius=ao_radius(settings.ao, scene.diagonal), spp=args.spp, weighting=args.weighting,
+              attenuation=settings.ao.attenuation, seed=args.seed, breakdown=args.breakdown,
+              cull_back_faces=args.cull_back_faces)
+    if not args.quiet:  # what it will do and about how long, or that the cache has it
+        hit = args.cache and cache_path(scene, camera, w, h, **kw).is_file()
+        print(f"reference {label}: " + plan_text(1, 0 if hit else 1, w, h, spp=args.spp, breakdown=args.breakdown,
+                                                 use_cache=args.cache), file=sys.stderr, flush=True)
+    res, cached = cached_reference(scene, camera, w, h, progress=not args.quiet, use_cache=args.cache, **kw)
 
     def is_float(path):
         return str(path).lower().endswith(".exr")

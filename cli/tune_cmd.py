@@ -11,23 +11,26 @@ SIZE_DEFAULT = "640x480"
 
 
 def register(sub) -> None:
+    from ssao.tune import DEFAULT_WORST_DROP, MIN_GAIN
+
     p = sub.add_parser(
         "tune", help="search a technique's parameters against the ray-traced truth, write a preset",
         description="Coordinate search over the parameters of --technique (the table in ssao/tune_space.toml, "
                     "or --space FILE) from the settings the flags and --preset give, scored against the "
                     "cached ray-traced truth of each scene (as `ssao compare`). Objective: the mean affine "
-                    "Pearson r over the scenes; a step is only taken if it raises the mean by at least 0.0005 "
+                    f"Pearson r over the scenes; a step is only taken if it raises the mean by at least {MIN_GAIN:g} "
                     "and the worst scene's r stays at or above --worst-floor (default: the start's worst r "
-                    "minus 0.01). Prints every step's score; writes the best point as a preset TOML that "
+                    f"minus {DEFAULT_WORST_DROP:g}). Prints every step's score; writes the best point as a preset TOML that "
                     "--preset reads. Deterministic.")
     p.add_argument("scenes", nargs="*", metavar="SCENE",
                    help="bundled scene names, named views (`ssao models`) or scene files")
     p.add_argument("-o", "--output", required=True, metavar="PRESET.toml", help="the preset to write")
     p.add_argument("--eval-set", action="store_true", help="add the evaluation set of views (ssao/views.toml)")
     p.add_argument("--budget", type=int, default=40, metavar="N",
-                   help="at most N evaluations (each renders every scene once) (default: 40)")
+                   help="at most N evaluations (each renders every scene once) (default: %(default)s)")
     p.add_argument("--worst-floor", type=float, default=None, metavar="R",
-                   help="the worst scene's r a step may not go below (default: the start's worst minus 0.01)")
+                   help=f"the worst scene's r a step may not go below (default: the start's worst minus "
+                        f"{DEFAULT_WORST_DROP:g})")
     p.add_argument("--space", default=None, metavar="FILE",
                    help="parameter table (default: the bundled ssao/tune_space.toml)")
     p.add_argument("--spp", type=int, default=1024, metavar="N", help="ground-truth rays per pixel (default: 1024)")
@@ -78,12 +81,24 @@ def run(args) -> int:
     from .options import _FLAT_FROM_ARGS
     base.update({k: getattr(args, k) for k in _FLAT_FROM_ARGS if getattr(args, k, None) is not None})
     start = {**base, **{p.name: tune.current_value(settings, p.name) for p in space}}
-    log = (lambda m: print(m, file=sys.stderr))
+    from ssao.progress import Progress
+
+    log = (lambda m: print(m, file=sys.stderr, flush=True))
+    from ssao.views import scene_file
+
+    for n in names:  # a missing scene is bad input before anything is said or traced
+        scene_file(n)
+    if not args.quiet:
+        log(f"tune: {technique}'s {len(space)} parameter(s) on {len(names)} view(s) at {settings.width}x"
+            f"{settings.height}: at most {args.budget} evaluations, each rendering the {len(names)} view(s) (up to "
+            f"{args.budget * len(names)} renders), after the truths")
     truths = evaluate.load_truths(names, settings, spp=args.spp, ref_seed=args.ref_seed,
                                   camera_controls=camera_controls(args), scene_index=args.scene_index, progress=not args.quiet,
                                   use_cache=args.cache, log=None if args.quiet else log)
-    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r:
-        tuner = tune.Tuner(truths, settings, r, log=lambda m: print(m, flush=True))
+    with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r, \
+            Progress(args.budget, "evaluations (of the budget; the search may stop sooner)", unit="evaluations",
+                     enabled=not args.quiet) as bar:
+        tuner = tune.Tuner(truths, settings, r, log=bar.write, on_evaluation=lambda: bar.update(1))
         point, best, first, history = tune.search(tuner, start, space, budget=args.budget,
                                                   worst_floor=args.worst_floor)
     argv = sys.argv[1:]

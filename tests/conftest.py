@@ -122,6 +122,7 @@ OPTIONAL_SYSTEM = {
     "xdotool": ("xdotool", "xdotool", lambda: shutil.which("xdotool") is not None),
     # the HTML reports, loaded and screenshot as a user sees them (tests/browser.py)
     "chromium": ("Chromium", "chromium", lambda: shutil.which("chromium") is not None),
+    "zsh": ("zsh", "zsh", lambda: shutil.which("zsh") is not None),  # `ssao completion zsh`
 }
 _available: dict[str, bool] = {}
 
