@@ -9,8 +9,10 @@ GLSL and uniform mutants run the regression suite (tests/test_regression.py) and
 its cases, the largest and the mean AO change (in 8-bit levels) from the references, and:
 killed (the suite failed), survived (it passed though the output changed) or equivalent (no
 case's output changed). `--width 128` runs it on llvmpipe at 128 bits, where the suite is in
-tolerance mode. Python mutants run their own test files first, then, if those pass, all of make
-test's files; killed names the first failing test.
+tolerance mode; there a mutant stops at its first failing case (measured: llvmpipe renders every
+case at 128 bits as at 256, so its AO change is the 256-bit run's; `--all-cases` compares them
+all). Python mutants run their own test files first, then, if those pass, all of make test's
+files; killed names the first failing test.
 
 The working tree is never touched: the copy (files git tracks or would, with the package's
 folders linked as the editable install maps them) is in a temporary folder, imported through
@@ -108,12 +110,14 @@ def _first_failure(output: str) -> str:
     return ""
 
 
-def run_regression(copy: Path, env: dict):
-    """The regression suite's pixel comparisons in the copy: (pytest exit code, per-case metrics)."""
+def run_regression(copy: Path, env: dict, first_failure: bool = False):
+    """The regression suite's pixel comparisons in the copy: (pytest exit code, per-case metrics).
+    `first_failure`: stop at the first failing case (its verdict alone is wanted)."""
     metrics = copy / "_metrics.jsonl"
     metrics.unlink(missing_ok=True)
     e = dict(env, SSAO_REGRESSION_METRICS=str(metrics))
-    rc, out, secs = _pytest(copy, ["tests/test_regression.py", "-k", "test_matches_reference"], e, 1800)
+    args = ["tests/test_regression.py", "-k", "test_matches_reference"] + (["-x"] if first_failure else [])
+    rc, out, secs = _pytest(copy, args, e, 1800)
     rows = [json.loads(ln) for ln in metrics.read_text().splitlines()] if metrics.exists() else []
     return rc, rows, out, secs
 
@@ -147,7 +151,7 @@ def apply(copy: Path, m: Mutant) -> str:
     return text
 
 
-def run_set(which: str, only: set | None, width: int | None, out_json: Path) -> list[dict]:
+def run_set(which: str, only: set | None, width: int | None, out_json: Path, first_failure: bool = False) -> list[dict]:
     mutants = ALL["glsl"] + ALL["uniforms"] if which == "glsl" else ALL[which]
     if only:
         mutants = [m for m in mutants if m.id in only]
@@ -175,7 +179,7 @@ def run_set(which: str, only: set | None, width: int | None, out_json: Path) -> 
             original = apply(copy, m)
             try:
                 if which == "glsl":
-                    rc, rows, out, secs = run_regression(copy, env)
+                    rc, rows, out, secs = run_regression(copy, env, first_failure)
                     res = judge_regression(rc, rows, out)
                 else:
                     res = run_python(copy, env, m)
@@ -269,6 +273,9 @@ def main(argv=None) -> int:
     p.add_argument("set", choices=("glsl", "python", "check", "tables"))
     p.add_argument("--width", type=int, choices=(128, 256), help="LP_NATIVE_VECTOR_WIDTH for the glsl set")
     p.add_argument("--only", help="only these mutant ids (comma-separated)")
+    p.add_argument("--all-cases", action="store_true",
+                   help="at 128 bits, compare every case of a mutant (default: stop at its first failing case; "
+                        "its AO change is measured at 256 bits, where the renders are the same)")
     p.add_argument("--out", type=Path, default=REPO / "out" / "mutants", help="results folder (default out/mutants)")
     p.add_argument("--splice", action="store_true",
                    help="write the tables into reference_images/README.md and tests/README.md")
@@ -281,7 +288,8 @@ def main(argv=None) -> int:
         only = set(args.only.split(",")) if args.only else None
         name = args.set + ("-128" if args.width == 128 else "")
         width = args.width if args.width == 128 else None
-        results = run_set(args.set, only, width, args.out / f"{name}.json")
+        results = run_set(args.set, only, width, args.out / f"{name}.json",
+                          first_failure=width == 128 and not args.all_cases)
         if args.set == "glsl":
             print(goal_line(results))
         else:
