@@ -243,9 +243,9 @@ class ImageCheck:
             images.write_image(path, image[:, :, 0] if image.shape[2] == 1 else image)
         rfile = self.folder / regression.RENDERER_FILE
         recorded = regression.read_json(rfile)
-        if not regression.same_renderer(recorded, now) or recorded != now:
+        if recorded != now:
             images.write_text(rfile, json.dumps(now, indent=2) + "\n")
-            if recorded is not None:
+            if recorded is not None and not regression.same_renderer(recorded, now):
                 self.session.regenerated.append(
                     f"{_shown(rfile, self.config)}: now {regression.describe_renderer(now)} (was "
                     f"{regression.describe_renderer(recorded)}): regenerate every reference in the folder")
