@@ -55,12 +55,22 @@ def test_the_example_project_passes_as_shipped(project):
     assert not (project / "ssao-report").exists()
 
 
-def test_a_changed_image_fails_with_the_report_and_an_accept_command_that_works(project):
+def _mode_here(renderer, references: Path) -> str:
+    """The mode the references' renderer.json gives this renderer."""
+    from ssao import regression
+
+    same = regression.same_renderer(regression.read_json(references / "renderer.json"),
+                                    regression.renderer_identity(renderer.ctx))
+    return "exact mode" if same else "tolerance mode"
+
+
+def test_a_changed_image_fails_with_the_report_and_an_accept_command_that_works(project, renderer):
     paint(project / "references" / "crate.png")
     r = pytest_in(project)
     assert r.returncode == 1 and "1 failed, 5 passed" in r.stdout, r.stdout
     line = next(ln for ln in r.stdout.splitlines() if "crate:" in ln and "max error" in ln)
-    assert "exact mode" in line and "side by side in ssao-report/index.html" in line, line
+    assert _mode_here(renderer, project / "references") in line, line
+    assert "side by side in ssao-report/index.html" in line, line
     page = project / "ssao-report" / "index.html"
     text = page.read_text()
     assert 'data-name="crate"' in text and "1 image comparison failed" in text

@@ -200,7 +200,9 @@ def _tampered_references(tmp_path, cases):
 
 
 @pytest.mark.needs_system("chromium")
-def test_a_failing_regression_run_writes_the_report_a_user_can_read(tmp_path):
+def test_a_failing_regression_run_writes_the_report_a_user_can_read(tmp_path, renderer):
+    from test_plugin import _mode_here
+
     cases = ["room-hbao-low-full-msaa1", "spheres-default-half-msaa4"]
     refs = _tampered_references(tmp_path, cases)
     page = tmp_path / "diffs" / "index.html"
@@ -218,7 +220,7 @@ def test_a_failing_regression_run_writes_the_report_a_user_can_read(tmp_path):
     shown = show(page, 1400, 1800)
     assert all(loaded for _, _, loaded in shown.images) and len(shown.images) == 6, shown.images
     words = shown.text()
-    assert "2 image comparisons failed" in words and "exact mode" in words
+    assert "2 image comparisons failed" in words and _mode_here(renderer, refs) in words
     # the pytest failure line's numbers are on the page
     for case in cases:
         line = next(ln for ln in r.stdout.splitlines() if case in ln and "max error" in ln)
