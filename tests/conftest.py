@@ -91,6 +91,13 @@ def pytest_addoption(parser):
 
 
 def pytest_configure(config):
+    # Ctrl-C is tested (in process and in the commands the tests start): a suite started with
+    # SIGINT ignored (nohup, a background job of a script) would pass that on to them, so Python's
+    # own handler goes back in first (children then start with the default action).
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     config._ssao_regen_log = []
     config._ssao_optional = {}  # feature -> "skipped" | "ran", for the closing line
     config.addinivalue_line(
