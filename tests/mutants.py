@@ -191,9 +191,21 @@ def run_set(which: str, only: set | None, width: int | None, out_json: Path, fir
             shown = (f"max {res['max_levels']:g}/255, mean {res['mean_levels']:.3g}/255, "
                      f"{res['changed_cases']} cases changed" if which == "glsl" else res.get("by", ""))
             print(f"[{i}/{len(mutants)}] {m.id}: {res['verdict']} ({shown}; {secs:.0f} s)", flush=True)
-            out_json.parent.mkdir(parents=True, exist_ok=True)
-            out_json.write_text(json.dumps({"set": which, "width": width, "results": results}, indent=1) + "\n")
+            _save(out_json, which, width, results, keep_others=bool(only))
     return results
+
+
+def _save(out_json: Path, which: str, width, results: list[dict], keep_others: bool) -> None:
+    """Write the results; a run of some mutants (--only) replaces theirs in the file and keeps
+    the others', in the catalogue's order."""
+    merged = results
+    if keep_others and out_json.exists():
+        old = {r["id"]: r for r in json.loads(out_json.read_text())["results"]}
+        old.update({r["id"]: r for r in results})
+        order = [m.id for ms in ALL.values() for m in ms]
+        merged = sorted(old.values(), key=lambda r: order.index(r["id"]) if r["id"] in order else len(order))
+    out_json.parent.mkdir(parents=True, exist_ok=True)
+    out_json.write_text(json.dumps({"set": which, "width": width, "results": merged}, indent=1) + "\n")
 
 
 def run_python(copy: Path, env: dict, m: Mutant) -> dict:

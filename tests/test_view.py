@@ -473,7 +473,8 @@ def _same_image(a: Path, b: Path) -> bool:
     ("room",),
     ("nave", "--msaa", "4", "--half-res", "--preset", "8x8", "--orbit=30,10", "--translate=0.5,0,0", "--quality",
      "high", "--no-diffuse"),
-], ids=["defaults", "msaa-halfres-camera"])
+    ("room", "--debug-view", "normals"),
+], ids=["defaults", "msaa-halfres-camera", "debug-view"])
 def test_screenshot_equals_render_with_the_same_flags(xdisplay, tmp_path, flags):
     shot = tmp_path / "shot.png"
     v = View(xdisplay, *flags, *SIZE, "--exit-after", 20, "--screenshot", shot,
