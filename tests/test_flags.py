@@ -65,6 +65,13 @@ def test_each_setting_flag_sets_its_setting(dest, flag, action):
     assert not moved, (flag, moved)
 
 
+def test_the_default_size_is_1600x1200_as_documented():
+    from ssao.cli.options import settings_from_args
+
+    assert settings_from_args(_render_parser().parse_args(["room"])).size == (1600, 1200)
+    assert RenderSettings().size == (1600, 1200)
+
+
 def test_batch_list_keys_prints_every_job_key_and_each_is_accepted(tmp_path):
     r = run_cli("batch", "--list-keys")
     assert r.returncode == 0, r.stderr

@@ -89,6 +89,12 @@ def test_folder_exit_codes_follow_the_worst_pair(folders, tmp_path):
     r = run_cli("diff", a, b, "--warn", "0.001", "--fail", "0.05")
     assert r.returncode == 1, r.stdout  # only the slight change: WARN
     assert r.stdout.strip().splitlines()[-1].startswith("WARN: 4 images")
+    # an image on one side only is a failure by itself
+    shutil.copy(b / "same.png", same / "extra.png")
+    r = run_cli("diff", b, same)
+    assert r.returncode == 2, r.stdout
+    assert r.stdout.strip().splitlines()[-1].startswith("FAIL: 5 images: 0 failed, 0 warned, 4 passed (4 identical); "
+                                                         "0 only in A, 1 only in B"), r.stdout
 
 
 @pytest.mark.parametrize("bad", ["no-such-folder", "unreadable", "file-and-folder", "empty"])
