@@ -19,6 +19,8 @@ uniform sampler2D u_color;
 uniform sampler2D u_ao;
 uniform sampler2D u_depth;
 uniform float u_use_ao;
+uniform vec3 u_background;  // linear; where the coverage (the colour's alpha) is short of 1
+uniform ivec2 u_out_origin;  // the input images' pixel that the output's texel 0 is (its crop)
 #if MSAA_SAMPLES > 1
 uniform sampler2DMS u_depth_ms;
 uniform sampler2D u_edges;
@@ -31,7 +33,7 @@ vec3 detail_normal_ms(ivec2 p, int i) { return to_pd_normal(texelFetch(u_normal_
 #endif
 
 void main() {
-    ivec2 p = ivec2(gl_FragCoord.xy);
+    ivec2 p = ivec2(gl_FragCoord.xy) + u_out_origin;
 #if UPSAMPLE
 #if MSAA_SAMPLES > 1
     // A loop with a per-pixel trip count rather than an if: llvmpipe runs both sides of an
@@ -54,8 +56,9 @@ void main() {
     float ao = upsample_ao(u_ao, p, texelFetch(u_depth, p, 0).r);
 #endif
 #else
-    float ao = texelFetch(u_ao, p, 0).r;
+    float ao = texelFetch(u_ao, p - u_ao_origin, 0).r;
 #endif
     ao = mix(1.0, ao, u_use_ao);
-    o_color = vec4(texelFetch(u_color, p, 0).rgb * ao, ao);
+    vec4 c = texelFetch(u_color, p, 0);  // premultiplied by the coverage
+    o_color = vec4(c.rgb * ao + (1.0 - c.a) * u_background, ao);
 }

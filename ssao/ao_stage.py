@@ -58,26 +58,38 @@ class AOStage:
         self._key = None
         self._jitter = None
         self._jitter_key = None
+        self._march_depth = None
 
-    def _targets(self, size, aosize, blursize, edges: bool, full_copy: bool, bent: bool = False,
-                 slab: bool = False, normals: bool = False):
-        key = (size, aosize, blursize, edges, full_copy, bent, slab, normals)
+    def _targets(self, size, boxes: dict, edges: bool, full_copy: bool, bent: bool = False,
+                 slab=None, normals: bool = False, blur: bool = True):
+        """`boxes`: the texels (x, y, w, h) the raw AO ("ao"), the blur's X pass ("blur_x") and
+        its output ("blur_y") hold in their grids (all of it, or under a guard band what the
+        later passes read: pass_regions): each target is that big, `texture.extra` its (x, y)
+        (passes.common.origin). `slab`: None, or the size of the bitmask's thickness prepass
+        target. `blur`: whether the blur's targets are needed."""
+        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur)
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
-            # RG32F: (AO, the depth it belongs to), read by the blur in one fetch.
-            t["ao_raw"] = c.texture(aosize, 2, dtype="f4")
-            t["ao_tmp"] = c.texture(blursize, 2, dtype="f4")
-            t["ao_blur"] = c.texture(blursize, 2, dtype="f4")
-            names = ["ao_raw", "ao_tmp", "ao_blur"]
+
+            def region(box):  # RG32F: (AO, the depth it belongs to), read by the blur in one fetch
+                tex = c.texture(box[2:], 2, dtype="f4")
+                tex.extra = tuple(box[:2])
+                return tex
+
+            t["ao_raw"] = region(boxes["ao"])
+            names = ["ao_raw"]
+            if blur:
+                t["ao_tmp"], t["ao_blur"] = region(boxes["blur_x"]), region(boxes["blur_y"])
+                names += ["ao_tmp", "ao_blur"]
             if full_copy:  # blurred at the AO's resolution, upsampled for the caller
                 t["ao_full"] = c.texture(size, 2, dtype="f4")
                 names.append("ao_full")
             for k in names:
                 t[k].repeat_x = t[k].repeat_y = False  # clamp to edge: the upsample gathers 2x2
                 t["fbo_" + k] = c.framebuffer([t[k]])
-            if slab:  # the bitmask's depth with its slab factor packed in, full res
-                t["slab"] = c.texture(size, 1, dtype="f4")
+            if slab:  # the bitmask's depth with its slab factor packed in (full res, or its grid)
+                t["slab"] = c.texture(slab, 1, dtype="f4")
                 t["slab"].filter = (0x2600, 0x2600)  # GL_NEAREST
                 t["fbo_slab"] = c.framebuffer([t["slab"]])
             if normals:  # reconstructed from depth (depth-only input), GL eye space
@@ -85,7 +97,8 @@ class AOStage:
                 t["normal"].filter = (0x2600, 0x2600)  # GL_NEAREST
                 t["fbo_normal"] = c.framebuffer([t["normal"]])
             if bent:  # the AO pass's second output, unblurred, at the AO's resolution
-                t["bent"] = c.texture(aosize, 4, dtype="f4")
+                t["bent"] = c.texture(boxes["ao"][2:], 4, dtype="f4")
+                t["bent"].extra = t["ao_raw"].extra
                 t["fbo_ao_raw_bent"] = c.framebuffer([t["ao_raw"], t["bent"]])
             if edges:
                 t["edges"] = c.texture(size, 1, dtype="f1")
@@ -104,7 +117,7 @@ class AOStage:
         return self._jitter
 
     def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True,
-            full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None):
+            full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None, full_size=None):
         """AO for `depth` (R32F linear eye depth, 0 = background) and `normal` (GL eye space).
         Returns (ao texture, full-res pixels per AO texel, edge texture or None).
         `timed(name, fn)` runs a pass under a timer. A half-res AO blurred at its own
@@ -114,9 +127,14 @@ class AOStage:
         `normal_ms` (with `depth_ms`) feeds the detail blur's per-sample path at MSAA edges.
         `layer2`: (depth, normal) textures of the second depth layer (--depth-layers 2), for
         the engines that read it (ray-march, bitmask). `crop` (x, y, w, h): the only pixels
-        the caller reads (a guard band); the passes then run on what those need alone."""
+        the caller reads (a guard band); the passes then run on what those need alone.
+        `full_size` (w, h): `depth` and `normal` are an AO-resolution G-buffer of a w x h image
+        (texel c the surface at pixel 2c: the pipeline's, where ao_gbuffer says so), which the
+        half-res bitmask that marches its own grid reads at every step (GBUFFER_GRID); its
+        depth has the slab factor packed in already (glsl/common/slab.glsl: no prepass)."""
         lib = self.lib
-        size = depth.size
+        size = tuple(full_size or depth.size)
+        gbuffer_grid = full_size is not None
         ao = settings.ao
         scale = 2 if ao.half_res else 1
         aosize = constants.ao_size(size[0], size[1], ao.half_res)
@@ -126,21 +144,28 @@ class AOStage:
             raise UserError(f"bent normals come from the slice engines ({', '.join(SLICE_TECHNIQUES)}), "
                             f"not {ao.technique}")
         slab = ao.technique == "bitmask" and settings.gtao.adaptive_thickness
+        grid = constants.depth_grid(ao.technique, ao, settings.gtao)  # the prepass at the AO's resolution
         rebuild = ao.technique in NORMAL_TECHNIQUES and not use_normals
-        t = self._targets(size, aosize, aosize if ao_res_blur else size, use_edges,
-                          ao_res_blur and settings.blur.enabled and full_size_blur, bent_normals, slab, rebuild)
-        if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
-            timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
-            normal, use_normals = t["normal"], True
+        if gbuffer_grid and (not grid or rebuild or use_edges or full_size_blur or layer2 is not None
+                             or (settings.blur.enabled and not ao_res_blur)):
+            raise ValueError("an AO-resolution G-buffer feeds the half-res bitmask on its own grid alone")
+        blursize = aosize if ao_res_blur else size
         regions = {}
         if crop is not None:
             regions = pass_regions(size, aosize, crop, half_res=ao.half_res, ao_res_blur=ao_res_blur,
                                    blur=settings.blur.enabled,
                                    taps=constants.blur_kernel(settings.blur, scale if ao_res_blur else 1)[0])
-        for name, region in (("fbo_ao_raw", "ao"), ("fbo_ao_raw_bent", "ao"), ("fbo_ao_tmp", "blur_x"),
-                             ("fbo_ao_blur", "blur_y"), ("fbo_edges", "edges")):
-            if name in t:
-                t[name].extra = regions.get(region)  # draw_fullscreen's viewport; None: all
+        boxes = {"ao": regions.get("ao", (0, 0, *aosize)), "blur_x": regions.get("blur_x", (0, 0, *blursize)),
+                 "blur_y": regions.get("blur_y", (0, 0, *blursize))}
+        t = self._targets(size, boxes, use_edges, ao_res_blur and settings.blur.enabled and full_size_blur,
+                          bent_normals, (aosize if grid else size) if slab and not gbuffer_grid else None, rebuild,
+                          settings.blur.enabled)
+        self._march_depth = depth if gbuffer_grid else t.get("slab")
+        if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
+            timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
+            normal, use_normals = t["normal"], True
+        if "fbo_edges" in t:  # full res, drawn where the blur reads it
+            t["fbo_edges"].extra = regions.get("edges")  # draw_fullscreen's viewport; None: all
         pattern = constants.slice_pattern(ao, settings.gtao) if ao.technique in SLICE_TECHNIQUES else ao
         jitter = self.jitter(ao.seed, pattern.directions)
         ao_fbo = t["fbo_ao_raw_bent"] if bent_normals else t["fbo_ao_raw"]
@@ -148,12 +173,13 @@ class AOStage:
             timed("gtao", lambda: gtao_pass.run(lib, ao_fbo, depth, normal, jitter, ao, settings.gtao, radius,
                                                 camera, size, bent_normals))
         elif ao.technique == "bitmask":
-            march_depth = depth
-            if slab:
-                timed("thickness", lambda: thickness_pass.run(lib, t["fbo_slab"], depth, normal, camera, size))
+            march_depth = depth  # an AO-resolution G-buffer's depth is the prepass's output already
+            if slab and not gbuffer_grid:
+                timed("thickness", lambda: thickness_pass.run(lib, t["fbo_slab"], depth, normal, camera, size,
+                                                                  2 if grid else 1, gbuffer_grid))
                 march_depth = t["slab"]
             timed("bitmask", lambda: bitmask_pass.run(lib, ao_fbo, march_depth, normal, jitter, ao, settings.gtao,
-                                                      radius, camera, size, bent_normals, layer2))
+                                                      radius, camera, size, bent_normals, layer2, gbuffer_grid))
         elif ao.technique == "hbao":
             timed("hbao", lambda: hbao_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao, settings.hbao,
                                                 radius, camera, size, use_normals))
@@ -168,7 +194,8 @@ class AOStage:
             return t["ao_raw"], scale, edges
         bl = settings.blur
         # The detail mode's geometry: normals (None on the no-normals path) and the camera.
-        geo = {"normal": normal if use_normals else None, "normal_ms": normal_ms, "camera": camera}
+        geo = {"normal": normal if use_normals else None, "normal_ms": normal_ms, "camera": camera,
+               "full_size": size, "gbuffer_grid": gbuffer_grid}
         if ao_res_blur:
             timed("blur_x", lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, bl, (1, 0), scale,
                                                   ao_res=True, **geo))
@@ -192,6 +219,19 @@ class AOStage:
         return self._t.get("ao_raw")
 
     @property
+    def ao_region(self):
+        """The AO texels (x, y, w, h) the last run's AO pass drew: all of its target, which
+        holds that region of the AO's grid."""
+        tex = self._t.get("ao_raw")
+        return None if tex is None else (*tex.extra, *tex.size)
+
+    @property
+    def march_depth(self):
+        """The last run's bitmask march depth (the thickness prepass's output, or the
+        AO-resolution G-buffer's depth), or None."""
+        return self._march_depth
+
+    @property
     def bent(self):
         """The last run's bent-normal texture (RGBA32F, GL eye space), or None."""
         return self._t.get("bent")
@@ -199,7 +239,7 @@ class AOStage:
     def _release_targets(self):
         for obj in self._t.values():
             obj.release()
-        self._t, self._key = {}, None
+        self._t, self._key, self._march_depth = {}, None, None
 
     def release(self) -> None:
         self._release_targets()

@@ -169,7 +169,18 @@ def bitmask_defines(ao: AOSettings, gtao: GTAOSettings, ortho: bool = False, ben
     return {"NUM_DIRECTIONS": pat.directions, "NUM_STEPS": pat.steps, "JITTER_TILE": JITTER_TILE,
             "ORTHO": 1 if ortho else 0, "BENT_NORMALS": 1 if bent_normals else 0,
             "ADAPTIVE_THICKNESS": 1 if gtao.adaptive_thickness else 0, "DUAL_LAYER": 1 if dual_layer else 0,
-            **sample_power_define(ao)}
+            **sample_power_define(ao), **depth_grid_define("bitmask", ao, gtao)}
+
+
+def depth_grid(technique: str, ao: AOSettings, gtao: GTAOSettings) -> bool:
+    """Whether the pass marches a depth at the AO's resolution (DEPTH_GRID of
+    glsl/common/hbao_pattern.glsl): the half-res bitmask with its thickness prepass, which
+    then draws that grid (a quarter of the pixels, and the march's reads closer together)."""
+    return technique == "bitmask" and ao.half_res and gtao.adaptive_thickness
+
+
+def depth_grid_define(technique: str, ao: AOSettings, gtao: GTAOSettings) -> dict:
+    return {"DEPTH_GRID": 1} if depth_grid(technique, ao, gtao) else {}
 
 
 def raymarch_uniforms(ao: AOSettings, radius: float, camera: Camera, width: int, height: int) -> dict:
@@ -202,6 +213,14 @@ def blur_uniforms(blur: BlurSettings, grid_scale: int = 1) -> dict:
 def detail_uniforms(blur: BlurSettings) -> dict:
     """Uniforms of glsl/common/detail_weight.glsl."""
     return {"u_normal_power": float(blur.normal_power)}
+
+
+def detail_pow2(normal_power: float) -> int | None:
+    """DETAIL_POW2 of glsl/common/detail_weight.glsl: k where the normal power is 2^(k + 1)
+    (2 .. 128: the weight is then the squared cosine squared k times), else None (log2 and
+    exp2 of any power)."""
+    k = math.log2(normal_power) - 1 if normal_power >= 2 else -1.0
+    return int(k) if k.is_integer() and 0 <= k <= 6 else None
 
 
 def jitter_data(seed: int, directions: int, tile: int = JITTER_TILE) -> np.ndarray:

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import secrets
 import stat
 import sys
 import tempfile
@@ -301,7 +300,7 @@ def png_pixels(array: np.ndarray) -> np.ndarray:
 def _temp_path(folder: str, name: str, ext: str) -> str:
     """Reserve a fresh hidden temp file next to the target (O_EXCL)."""
     for _ in range(100):
-        tmp = os.path.join(folder, f".{name}.{secrets.token_hex(6)}.tmp{ext}")
+        tmp = os.path.join(folder, f".{name}.{os.urandom(6).hex()}.tmp{ext}")
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         except FileExistsError:
@@ -327,6 +326,12 @@ def _source_date(path: str, epoch: str | None = None) -> str | None:
         return None
 
 
+# libpng's "up" row filter alone at zlib level 4, instead of its default (every filter tried on
+# every row, level 6): on ssao's renders 1600x1200, 3 to 4x faster to write and 5 to 7 %
+# smaller (BENCHMARKS.md, issue 21: the PNG). The pixels are the same, of course.
+PNG_ATTRIBUTES = {"png:filter": 0x20, "png:compressionLevel": 4}  # PNG_FILTER_UP
+
+
 def _write_oiio(tmp: str, pixels: np.ndarray, oiio_type: str, names: Sequence[str], target: str,
                 epoch: str | None = None) -> None:
     height, width, nchannels = pixels.shape
@@ -336,6 +341,9 @@ def _write_oiio(tmp: str, pixels: np.ndarray, oiio_type: str, names: Sequence[st
     spec.attribute("oiio:UnassociatedAlpha", 1)
     if oiio_type == "float":
         spec.attribute("compression", "zip")
+    if _extension(tmp) == ".png":
+        for name, value in PNG_ATTRIBUTES.items():
+            spec.attribute(name, value)
     stamp = _source_date(tmp, epoch)
     if stamp:
         spec.attribute("DateTime", stamp)

@@ -3,20 +3,43 @@ edge pixels; with --blur-mode detail, by the detail weights of glsl/common/detai
 from __future__ import annotations
 
 from .. import constants
-from .common import draw_fullscreen, fullscreen_spec
+from ..shaders import ProgramSpec
+from .blur import pow2_define
+from .common import draw_fullscreen, fullscreen_spec, origin_uniforms
+
+BLOCK = 8  # composite_half.comp's work group: 8 x 8 AO texels, 16 x 16 pixels
+USE_COMPUTE = True  # the half-res detail composite as composite_half.comp where it applies
 
 
-def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: bool = True):
+def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: bool = True, ortho: bool = False,
+         pow2: dict | None = None):
     return fullscreen_spec("composite.frag", UPSAMPLE=int(upsample), MSAA_SAMPLES=samples, DETAIL=int(detail),
-                           DETAIL_NORMAL_WEIGHT=int(detail and normal_weight))
+                           DETAIL_NORMAL_WEIGHT=int(detail and normal_weight), DETAIL_ORTHO=int(detail and ortho),
+                           **(pow2 or {}))
+
+
+def computes(ctx) -> bool:
+    """Whether the half-res detail composite runs as composite_half.comp on this context."""
+    return USE_COMPUTE and ctx.version_code >= 430
 
 
 def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, edges=None, *,
-        normal=None, normal_ms=None, camera=None) -> None:
+        normal=None, normal_ms=None, camera=None, background=(0.0, 0.0, 0.0), region=None, full_size=None,
+        image_origin=(0, 0), grid_normal=None) -> None:
+    """Into `fbo` (the size of `region`, the pixels kept: x, y, w, h of the images the AO
+    was computed over, `full_size`; default all of `depth`). `background`: linear RGB added
+    where the colour's coverage (its alpha) is short of 1. `image_origin`: the pixel where
+    `color`, `depth` and `normal` start (they may cover the region alone: a half-res AO's
+    split G-buffer, whose AO-resolution normals are `grid_normal`; composite_half.comp)."""
+    full_size = tuple(full_size or depth.size)
+    region = tuple(int(v) for v in (region or (0, 0, *full_size)))
     upsample = use_ao and ao_scale > 1
     detail = upsample and blur.mode == "detail"
+    if grid_normal is not None and not (detail and computes(lib.ctx) and depth_ms is None and normal is not None):
+        raise ValueError("an AO-resolution G-buffer is composited by composite_half.comp alone")
     textures = {"u_color": color, "u_ao": ao_tex, "u_depth": depth}
-    uniforms = {"u_use_ao": 1.0 if use_ao else 0.0, "u_sharpness": float(blur.depth_sharpness)}
+    uniforms = {"u_use_ao": 1.0 if use_ao else 0.0, "u_sharpness": float(blur.depth_sharpness),
+                "u_background": tuple(float(c) for c in background), "u_out_origin": region[:2]}
     samples = 1
     per_sample = upsample and depth_ms is not None and edges is not None
     if per_sample:
@@ -26,5 +49,34 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
         textures["u_normal"] = normal
         if per_sample:
             textures["u_normal_ms"] = normal_ms
-        uniforms.update({**constants.view_uniforms(camera, *depth.size), **constants.detail_uniforms(blur)})
-    draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0), fbo, textures, uniforms)
+        uniforms.update({**constants.view_uniforms(camera, *full_size), **constants.detail_uniforms(blur)})
+        if not per_sample and normal is not None and computes(lib.ctx):
+            if grid_normal is not None:
+                textures["u_grid_normal"] = grid_normal
+            uniforms["u_image_origin"] = tuple(int(v) for v in image_origin)
+            return _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, grid_normal is not None)
+    draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0, detail and camera.is_ortho,
+                              pow2_define(blur, detail)), fbo, textures, uniforms, viewport=(0, 0, *region[2:]))
+
+
+def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None,
+              gbuffer_grid: bool = False) -> ProgramSpec:
+    return ProgramSpec.make(compute="composite_half.comp", DETAIL_NORMAL_WEIGHT=int(normal_weight),
+                            DETAIL_ORTHO=int(ortho), **(pow2 or {}), **({"GBUFFER_GRID": 1} if gbuffer_grid else {}))
+
+
+def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False) -> None:
+    """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) of
+    `region` into `fbo`'s colour target."""
+    spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid)
+    out = fbo.color_attachments[0]
+    values = {**origin_uniforms(lib.get(spec), out, textures), **uniforms, "u_region": region}
+    for unit, (name, tex) in enumerate(textures.items()):
+        tex.use(location=unit)
+        values[name] = unit
+    prog = lib.set_uniforms(spec, values)
+    out.bind_to_image(0, read=False, write=True)
+    x, y, w, h = region
+    groups = (-(-((w + 1) // 2) // BLOCK), -(-((h + 1) // 2) // BLOCK))
+    prog.run(*groups)
+    lib.ctx.memory_barrier()
