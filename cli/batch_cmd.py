@@ -79,7 +79,7 @@ def job_defaults(args) -> dict:
 def turntable(scenes, n: int, defaults: dict) -> list[dict]:
     """N jobs a scene: yaw 360 i / N degrees added to the default orbit, SCENE/SCENE_iii.png
     (FOLDER/SCENE/SCENE_iii.png for scenes of one name in several folders)."""
-    from ssao.scene import bundled_scenes, resolve_scene_path
+    from ssao.scene.scene import bundled_scenes, resolve_scene_path
 
     yaw0, pitch0 = defaults.get("orbit", (0.0, 0.0))
     rest = {k: v for k, v in defaults.items() if k != "orbit"}
@@ -105,11 +105,11 @@ def turntable(scenes, n: int, defaults: dict) -> list[dict]:
 
 
 def plan_jobs(lines, out: Path, defaults: dict, gl: dict):
-    """Validate each line as `ssao render` validates its flags: a list of ssao.batch.Job.
+    """Validate each line as `ssao render` validates its flags: a list of ssao.apps.batch.Job.
     Makes nothing on disk: a file found invalid here leaves no trace."""
-    from ssao import batch
+    from ssao.apps import batch
     from ssao.errors import UserError
-    from ssao.settings import bundled_presets
+    from ssao.render.settings import bundled_presets
 
     from .jobs import JobsFileError, Schema, render_parser
     from .render_cmd import plan
@@ -149,7 +149,8 @@ def plan_jobs(lines, out: Path, defaults: dict, gl: dict):
 
 
 def run(args) -> int:
-    from ssao import batch, images
+    from ssao.apps import batch
+    from ssao.images import io as images
     from ssao.errors import UserError
 
     from .jobs import Schema, read_jobs, render_parser
@@ -161,7 +162,7 @@ def run(args) -> int:
     if not args.out:
         raise UserError("ssao batch needs --out DIR")
     if getattr(args, "background", None) is not None:  # the whole batch's: refused before any job
-        from ssao.color import parse_background
+        from ssao.images.color import parse_background
 
         parse_background(args.background)
     for flag, value, lo in (("--workers", args.workers, 1), ("--retries", args.retries, 0),

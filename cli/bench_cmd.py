@@ -1,4 +1,4 @@
-"""`ssao bench`: the whitepaper's performance table on this device (ssao/bench.py)."""
+"""`ssao bench`: the whitepaper's performance table on this device (ssao/apps/bench.py)."""
 from __future__ import annotations
 
 import sys
@@ -48,7 +48,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ssao import bench
+    from ssao.apps import bench
 
     if args.json:
         bench.check_output(args.json, "json")

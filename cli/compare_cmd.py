@@ -13,7 +13,7 @@ SIZE_DEFAULT = "400x300"
 
 def builtin_summary() -> tuple[int, str]:
     """(how many, their labels) of the built-in candidates, for the help: from the table itself."""
-    from ssao.candidates import CANDIDATES
+    from ssao.evaluation.candidates import CANDIDATES
 
     return len(CANDIDATES), ", ".join(label for _, label, _ in CANDIDATES)
 
@@ -37,7 +37,7 @@ def register(sub) -> None:
     p.add_argument("-o", "--output-dir", default=None, metavar="DIR",
                    help="output folder (default: out/compare-SCENE, or out/compare with several scenes)")
     p.add_argument("--eval-set", action="store_true",
-                   help="add the evaluation set of views (ssao/views.toml: the bundled scenes and the real models)")
+                   help="add the evaluation set of views (ssao/evaluation/views.toml: the bundled scenes and the real models)")
     p.add_argument("--candidate", action="append", default=[], metavar="SPEC",
                    help="a candidate: KEY:name=value,name=value (flat setting names, as in presets), or a preset "
                         ".toml file; repeatable")
@@ -68,7 +68,7 @@ def register(sub) -> None:
 
 
 def candidate_list(args) -> list:
-    from ssao import evaluate
+    from ssao.evaluation import evaluate
 
     cands = []
     for path in args.candidates:
@@ -79,7 +79,7 @@ def candidate_list(args) -> list:
 
 def check_args(args) -> None:
     from ssao.errors import UserError
-    from ssao.reference import MAX_SPP
+    from ssao.evaluation.reference import MAX_SPP
 
     if args.technique is not None or args.quality is not None:
         raise UserError("compare renders every technique and quality; drop --technique/--quality "
@@ -99,7 +99,7 @@ def check_args(args) -> None:
 def scene_names(args, default: str | None = "nave") -> list:
     """The scenes of the command line, then the evaluation set's with --eval-set."""
     from ssao.errors import UserError
-    from ssao.views import evaluation_set
+    from ssao.evaluation.views import evaluation_set
 
     names = list(args.scenes)
     if args.eval_set:
@@ -115,9 +115,9 @@ def scene_names(args, default: str | None = "nave") -> list:
 def run(args) -> int:
     from pathlib import Path
 
-    from ssao import compare, evaluate
-    from ssao.pipeline import Renderer
-    from ssao import views
+    from ssao.evaluation import compare, evaluate
+    from ssao.render.pipeline import Renderer
+    from ssao.evaluation import views
 
     check_args(args)
     settings = settings_from_args(args, size_default=SIZE_DEFAULT)
@@ -159,7 +159,7 @@ def run(args) -> int:
         if not multi:
             on_scene.single = res
 
-    from ssao.progress import Progress
+    from ssao.evaluation.progress import Progress
 
     with Renderer(backend=args.backend, device=args.device, glsl_dir=args.glsl_dir) as r, \
             Progress(len(names) * len(cands), "candidates rendered", unit="candidates",

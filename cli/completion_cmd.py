@@ -53,8 +53,8 @@ def _first_clause(text: str | None) -> str:
 
 
 def _scene_words() -> list[str]:
-    from ssao import views
-    from ssao.scene import bundled_scenes
+    from ssao.evaluation import views
+    from ssao.scene.scene import bundled_scenes
 
     return list(dict.fromkeys(sorted(bundled_scenes()) + sorted(views.views())))
 

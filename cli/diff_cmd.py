@@ -10,7 +10,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from ssao import imagediff, images
+from ssao.images import imagediff, io as images
 from ssao.errors import UserError
 
 EXIT_PASS = 0
@@ -315,7 +315,7 @@ def _check_report_path(path: str) -> None:
 def _report_builder(args):
     if not args.report:
         return None
-    from ssao.report import ReportBuilder
+    from ssao.images.report import ReportBuilder
 
     return ReportBuilder(Path(args.report))
 
@@ -336,7 +336,7 @@ def _images_under(folder: str, skip: Path | None) -> dict[str, Path]:
 
 
 def _report_entry(rel, result, a, b, path_a, path_b):
-    from ssao.report import HEAT_SCALE, ReportEntry, heat_map
+    from ssao.images.report import HEAT_SCALE, ReportEntry, heat_map
 
     t = result.thresholds
     metrics = [("max error", f"{result.max_error:.6g}"), ("at (x, y)", f"({result.max_x}, {result.max_y})"),
@@ -352,7 +352,7 @@ def _report_entry(rel, result, a, b, path_a, path_b):
 
 
 def _run_folders(args, a_dir: bool, b_dir: bool) -> int:
-    from ssao.report import ReportEntry
+    from ssao.images.report import ReportEntry
 
     for path, is_dir in ((args.image_a, a_dir), (args.image_b, b_dir)):
         if not is_dir:
@@ -363,7 +363,7 @@ def _run_folders(args, a_dir: bool, b_dir: bool) -> int:
         raise UserError("--diff-image takes two images; for folders use --report")
     skip = None
     if args.report:
-        from ssao.report import assets_dir_for
+        from ssao.images.report import assets_dir_for
 
         skip = assets_dir_for(Path(args.report)).resolve()
     in_a, in_b = _images_under(args.image_a, skip), _images_under(args.image_b, skip)

@@ -25,12 +25,12 @@ def register(sub) -> None:
 
 def run(args) -> int:
     if args.scene is not None:
-        from ssao.scene_info import describe, format_text
+        from ssao.scene.info import describe, format_text
 
         info = describe(args.scene, args.scene_index)
         print(json.dumps(info, indent=2) if args.json else format_text(info))
         return 0
-    from ssao.context import capabilities, create_context
+    from ssao.render.context import capabilities, create_context
 
     ctx = create_context(args.backend, args.device)
     try:

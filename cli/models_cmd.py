@@ -21,7 +21,7 @@ def register(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from ssao import models, views
+    from ssao.evaluation import models, views
     from ssao.errors import UserError
 
     if args.action == "list":

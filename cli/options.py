@@ -4,12 +4,12 @@ from __future__ import annotations
 import argparse
 import math
 
-from ssao.settings import (AOSettings, BLUR_RESOLUTIONS, BlurSettings, DEBUG_VIEWS, DEFAULT_SLICE_CONTRAST,
+from ssao.render.settings import (AOSettings, BLUR_RESOLUTIONS, BlurSettings, DEBUG_VIEWS, DEFAULT_SLICE_CONTRAST,
                            DEFAULT_SLICE_QUALITY, GTAOSettings,
                            HBAOSettings, MSAA_MODES,
                            MSAASettings, QUALITIES, RayMarchSettings, RenderSettings, SLICE_QUALITIES, TECHNIQUES,
                            THICKNESS_FRACTION)
-from ssao.settings import BLUR_MODE_DEFAULTS, BLUR_MODES, DEFAULT_SAMPLE_POWER, MAX_GUARD_BAND, bundled_presets
+from ssao.render.settings import BLUR_MODE_DEFAULTS, BLUR_MODES, DEFAULT_SAMPLE_POWER, MAX_GUARD_BAND, bundled_presets
 
 _AO, _HB, _RM, _BL, _MS, _R = AOSettings(), HBAOSettings(), RayMarchSettings(), BlurSettings(), MSAASettings(), RenderSettings()
 _GT = GTAOSettings()
@@ -185,36 +185,5 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
     b.add_argument("--blur", dest="blur", action="store_true", help="blur the AO (default)")
 
 
-_FLAT_FROM_ARGS = ("msaa", "edge_threshold", "diffuse", "cull_back_faces", "background", "normal_maps", "baked_ao", "debug_view", "guard_band", "technique", "ao", "quality", "radius",
-                   "radius_scale", "angle_bias", "directions", "steps", "rays_per_dir", "attenuation", "contrast",
-                   "seed", "sample_power", "half_res", "blur_radius", "blur_sharpness", "blur_res", "blur", "falloff_range",
-                   "thin_occluder_compensation", "thickness", "thickness_fraction", "adaptive_thickness", "blur_mode",
-                   "blur_normal_power", "depth_layers")
-
-
-def settings_from_args(args, *, size_default: str = "1600x1200") -> RenderSettings:
-    """Defaults < preset < flags."""
-    from ssao.settings import apply_flat, load_preset
-
-    flat = {"size": size_default}
-    if getattr(args, "preset", None):
-        flat.update(load_preset(args.preset))
-    for name in _FLAT_FROM_ARGS:
-        v = getattr(args, name, None)
-        if v is not None:
-            flat[name] = v
-    if getattr(args, "size", None):
-        flat["size"] = args.size
-    return apply_flat(RenderSettings(), flat)
-
-
-def camera_controls(args) -> dict:
-    out = {"orbit": tuple(args.orbit), "zoom": args.zoom, "fovy": args.fovy, "translate": tuple(args.translate)}
-    eye, target = getattr(args, "eye", None), getattr(args, "target", None)
-    if (eye is None) != (target is None):
-        from ssao.errors import UserError
-
-        raise UserError("--eye and --target go together")
-    if eye is not None:
-        out["eye"], out["target"] = tuple(eye), tuple(target)
-    return out
+# where they are defined now (ssao.apps.plan); the command modules import them from here
+from ssao.apps.plan import _FLAT_FROM_ARGS, camera_controls, settings_from_args  # noqa: E402,F401

@@ -59,14 +59,14 @@ def default_depth_path(output: str) -> str:
 
 
 def run(args) -> int:
-    from ssao import images
-    from ssao.constants import ao_radius
+    from ssao.images import io as images
+    from ssao.render.constants import ao_radius
     from ssao.errors import UserError
-    from ssao.outputs import depth_display
-    from ssao.reference import MAX_SPP, _embree
-    from ssao.refcache import cache_path, cached_reference, plan_text
-    from ssao.views import open_scene, scene_file
-    from ssao.settings import RenderSettings, apply_flat
+    from ssao.images.outputs import depth_display
+    from ssao.evaluation.reference import MAX_SPP, _embree
+    from ssao.evaluation.refcache import cache_path, cached_reference, plan_text
+    from ssao.evaluation.views import open_scene, scene_file
+    from ssao.render.settings import RenderSettings, apply_flat
 
     if not (1 <= args.spp <= MAX_SPP):
         raise UserError(f"--spp must be in [1, {MAX_SPP}], got {args.spp}")

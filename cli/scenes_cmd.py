@@ -9,7 +9,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ssao.scene import bundled_scenes, load_scene
+    from ssao.scene.scene import bundled_scenes, load_scene
 
     for name, path in bundled_scenes().items():
         scene = load_scene(path)

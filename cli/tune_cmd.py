@@ -11,11 +11,11 @@ SIZE_DEFAULT = "640x480"
 
 
 def register(sub) -> None:
-    from ssao.tune import DEFAULT_WORST_DROP, MIN_GAIN
+    from ssao.evaluation.tune import DEFAULT_WORST_DROP, MIN_GAIN
 
     p = sub.add_parser(
         "tune", help="search a technique's parameters against the ray-traced truth, write a preset",
-        description="Coordinate search over the parameters of --technique (the table in ssao/tune_space.toml, "
+        description="Coordinate search over the parameters of --technique (the table in ssao/evaluation/tune_space.toml, "
                     "or --space FILE) from the settings the flags and --preset give, scored against the "
                     "cached ray-traced truth of each scene (as `ssao compare`). Objective: the mean affine "
                     f"Pearson r over the scenes; a step is only taken if it raises the mean by at least {MIN_GAIN:g} "
@@ -25,14 +25,14 @@ def register(sub) -> None:
     p.add_argument("scenes", nargs="*", metavar="SCENE",
                    help="bundled scene names, named views (`ssao models`) or scene files")
     p.add_argument("-o", "--output", required=True, metavar="PRESET.toml", help="the preset to write")
-    p.add_argument("--eval-set", action="store_true", help="add the evaluation set of views (ssao/views.toml)")
+    p.add_argument("--eval-set", action="store_true", help="add the evaluation set of views (ssao/evaluation/views.toml)")
     p.add_argument("--budget", type=int, default=40, metavar="N",
                    help="at most N evaluations (each renders every scene once) (default: %(default)s)")
     p.add_argument("--worst-floor", type=float, default=None, metavar="R",
                    help=f"the worst scene's r a step may not go below (default: the start's worst minus "
                         f"{DEFAULT_WORST_DROP:g})")
     p.add_argument("--space", default=None, metavar="FILE",
-                   help="parameter table (default: the bundled ssao/tune_space.toml)")
+                   help="parameter table (default: the bundled ssao/evaluation/tune_space.toml)")
     p.add_argument("--spp", type=int, default=1024, metavar="N", help="ground-truth rays per pixel (default: 1024)")
     p.add_argument("--ref-seed", type=int, default=0, metavar="N", help="ground-truth random seed (default: 0)")
     p.add_argument("--no-cache", dest="cache", action="store_false", help="do not read or write the truth cache")
@@ -45,11 +45,11 @@ def register(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from ssao import evaluate, tune
+    from ssao.evaluation import evaluate, tune
     from ssao.errors import UserError
-    from ssao.images import write_text
-    from ssao.pipeline import Renderer
-    from ssao.reference import MAX_SPP
+    from ssao.images.io import write_text
+    from ssao.render.pipeline import Renderer
+    from ssao.evaluation.reference import MAX_SPP
 
     from .compare_cmd import scene_names
 
@@ -74,17 +74,17 @@ def run(args) -> int:
     space = tune.load_space(technique, args.space)
     if technique == "hbao" and args.quality is not None:
         space = [p for p in space if p.name != "quality"]  # the user fixed it
-    from ssao.settings import load_preset
+    from ssao.render.settings import load_preset
     base = {"technique": technique}
     if args.preset:
         base.update({k: v for k, v in load_preset(args.preset).items() if k not in ("size", "width", "height")})
     from .options import _FLAT_FROM_ARGS
     base.update({k: getattr(args, k) for k in _FLAT_FROM_ARGS if getattr(args, k, None) is not None})
     start = {**base, **{p.name: tune.current_value(settings, p.name) for p in space}}
-    from ssao.progress import Progress
+    from ssao.evaluation.progress import Progress
 
     log = (lambda m: print(m, file=sys.stderr, flush=True))
-    from ssao.views import scene_file
+    from ssao.evaluation.views import scene_file
 
     for n in names:  # a missing scene is bad input before anything is said or traced
         scene_file(n)

@@ -34,7 +34,7 @@ def _library_versions() -> dict:
 
 def gl_report(backend: str = "auto", device: int | None = None) -> dict:
     """renderer, vendor and gl_version as `ssao info` prints them, or {'gl': 'unavailable: REASON'}."""
-    from ssao.context import capabilities, create_context
+    from ssao.render.context import capabilities, create_context
     from ssao.errors import UserError
 
     try:

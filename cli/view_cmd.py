@@ -43,7 +43,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ssao.view import ViewApp, check_display
+    from ssao.apps.view import ViewApp, check_display
 
     check_display()
     return ViewApp(args, args.view_parser).run()

@@ -29,13 +29,13 @@ def register(sub) -> None:
 def run(args) -> int:
     from pathlib import Path
 
-    from ssao import images
+    from ssao.images import io as images
     from ssao.errors import UserError
-    from ssao.pipeline import Renderer, scene_camera
-    from ssao.reload import ChangeWatcher, LiveSession, scene_files, watch_loop
-    from ssao.scene import load_scene
-    from ssao.settings import bundled_presets
-    from ssao.views import scene_file, view_placement
+    from ssao.render.pipeline import Renderer, scene_camera
+    from ssao.apps.reload import ChangeWatcher, LiveSession, scene_files, watch_loop
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import bundled_presets
+    from ssao.evaluation.views import scene_file, view_placement
 
     if args.max_renders is not None and args.max_renders < 1:
         raise UserError(f"--max-renders must be at least 1, got {args.max_renders}")
@@ -65,7 +65,7 @@ def run(args) -> int:
         session = LiveSession(renderer, output, load, settings, scene_files=scene_deps)
         try:
             with ChangeWatcher(glsl, watched, ignore=[output]) as watcher:
-                from ssao.shaders import display_path
+                from ssao.render.shaders import display_path
 
                 names = [display_path(glsl) + "/"] + [display_path(f) for f in watched]
                 print(f"watching {', '.join(names)} (Ctrl-C to stop)", flush=True)

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ssao import images
-from ssao.outputs import main_image
-from ssao.pipeline import Renderer, scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings, whitepaper_settings
+from ssao.images import io as images
+from ssao.images.outputs import main_image
+from ssao.render.pipeline import Renderer, scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings, whitepaper_settings
 
 
 def main() -> None:

@@ -7,7 +7,7 @@ BENCHMARKS.md's issue-21 frame-level attempts (62 on) were measured.
     python examples/ab_frame.py --size 1600x1200 --set half_res=true glsl /path/to/variant/glsl
     python examples/ab_frame.py --pipeline AO_GBUFFER=false,true --set half_res=true glsl
 
-`--pipeline NAME=A,B` runs one folder with a module constant of ssao.pipeline set to each
+`--pipeline NAME=A,B` runs one folder with a module constant of ssao.render.pipeline set to each
 value in turn instead (a switch of the orchestration rather than of a shader).
 """
 import argparse
@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-import ssao.pipeline as pipeline
-from ssao.pipeline import Renderer, scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+import ssao.render.pipeline as pipeline
+from ssao.render.pipeline import Renderer, scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 
 
 def _value(v: str):
@@ -49,7 +49,7 @@ def main(argv=None) -> int:
     p.add_argument("--rounds", type=int, default=7)
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a setting by its flat name (a number, true/false or a word)")
-    p.add_argument("--pipeline", metavar="NAME=A,B", help="one folder, ssao.pipeline.NAME set to A then B")
+    p.add_argument("--pipeline", metavar="NAME=A,B", help="one folder, ssao.render.pipeline.NAME set to A then B")
     args = p.parse_args(argv)
     w, h = (int(v) for v in args.size.split("x"))
     s = RenderSettings(width=w, height=h).with_overrides(**{k: _value(v) for k, v in

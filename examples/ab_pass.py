@@ -1,5 +1,5 @@
 """In-process A/B of an AO pass between shader folders: one Renderer per folder on one GL
-context, each timing the frame's own AO pass and its fetch-limit kernel (ssao.bench.KernelPair)
+context, each timing the frame's own AO pass and its fetch-limit kernel (ssao.apps.bench.KernelPair)
 in alternating rounds, by process CPU time (which a busy machine disturbs less than the wall
 clock). How BENCHMARKS.md's issue-21 attempts were measured.
 
@@ -13,10 +13,10 @@ import time
 
 import numpy as np
 
-from ssao.bench import KernelPair
-from ssao.pipeline import Renderer, scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+from ssao.apps.bench import KernelPair
+from ssao.render.pipeline import Renderer, scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 
 
 def main(argv=None) -> int:

@@ -20,11 +20,11 @@ def main() -> None:
     ap.add_argument("--size", default="1600x1200")
     ap.add_argument("--rounds", type=int, default=5)
     args = ap.parse_args()
-    from ssao import images
-    from ssao.outputs import main_image
-    from ssao.pipeline import Renderer, scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.images import io as images
+    from ssao.images.outputs import main_image
+    from ssao.render.pipeline import Renderer, scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     settings = RenderSettings().with_overrides(size=args.size)
     scene, cam = scene_camera(load_scene(args.scene))

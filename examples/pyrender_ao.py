@@ -16,9 +16,9 @@ import pyrender  # noqa: E402
 import trimesh  # noqa: E402
 
 import ssao  # noqa: E402
-from ssao.images import write_image  # noqa: E402
-from ssao.pipeline import scene_camera  # noqa: E402
-from ssao.scene import resolve_scene_path  # noqa: E402
+from ssao.images.io import write_image  # noqa: E402
+from ssao.render.pipeline import scene_camera  # noqa: E402
+from ssao.scene.scene import resolve_scene_path  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -22,8 +22,8 @@ from PIL import Image  # noqa: E402
 
 def ssao_camera(scene: str) -> dict:
     """ssao's framing of a bundled scene (or .glb path) and its file, as plain numbers."""
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene, resolve_scene_path
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene, resolve_scene_path
 
     _, cam = scene_camera(load_scene(scene))
     return {"file": str(resolve_scene_path(scene)), "pose": np.asarray(cam.pose).tolist(), "yfov": cam.yfov,

@@ -5,7 +5,7 @@ uniform mat4 u_model_view;
 uniform mat4 u_projection;
 out vec3 v_eye;
 #ifdef MATERIALS
-// Materials (ssao.materials): linear RGBA base colour x vertex colour, texture coordinates.
+// Materials (ssao.scene.materials): linear RGBA base colour x vertex colour, texture coordinates.
 layout(location = 1) in vec4 in_color;
 layout(location = 2) in vec2 in_uv;
 out vec4 v_color;

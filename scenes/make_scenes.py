@@ -32,7 +32,7 @@ _HERE = Path(__file__).resolve().parent
 if (_HERE.parent / "ssao" / "gltf_writer.py").is_file():  # run from a checkout
     sys.path.insert(0, str(_HERE.parent))
 
-from ssao.gltf_writer import (  # noqa: E402
+from ssao.scene.gltf_writer import (  # noqa: E402
     Mesh, Node, PerspectiveCamera, Primitive, look_at, write_gltf)
 
 ROOM_CORNER = (0.0, 0.0, 0.0)

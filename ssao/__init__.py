@@ -8,13 +8,17 @@ from __future__ import annotations
 
 import importlib
 
+from . import _moved
+
 _EXPORTS = {
-    "Renderer": ".pipeline", "Frame": ".pipeline",
-    "ambient_occlusion": ".api", "ambient_occlusion_texture": ".api", "release": ".api",
-    "ProjectionCamera": ".api",
-    "RenderSettings": ".settings", "load_scene": ".scene", "Camera": ".camera",
+    "Renderer": ".render.pipeline", "Frame": ".render.pipeline",
+    "ambient_occlusion": ".render.api", "ambient_occlusion_texture": ".render.api", "release": ".render.api",
+    "ProjectionCamera": ".render.api",
+    "RenderSettings": ".render.settings", "load_scene": ".scene.scene", "Camera": ".scene.camera",
     "UserError": ".errors",
 }
+
+_moved.install()  # the module paths before the rooms (ssao.pipeline, ...): aliases for one release
 
 __all__ = sorted(_EXPORTS)
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ssao import images
+from ssao.images import io as images
 
 
 def chromium() -> str | None:

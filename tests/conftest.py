@@ -12,7 +12,7 @@ import pytest
 
 @pytest.fixture(scope="session")
 def renderer():
-    from ssao.pipeline import Renderer
+    from ssao.render.pipeline import Renderer
 
     # SSAO_TEST_GLSL_DIR: the suite renders with another shader folder (make mutants' mutated
     # copies of glsl/); the CLI subprocesses take --glsl-dir as users do.
@@ -23,8 +23,8 @@ def renderer():
 
 def plane_scene(distance=5.0, half=50.0):
     """A big square facing +Z at z = -distance, and a camera at the origin looking down -Z."""
-    from ssao.camera import Camera
-    from ssao.scene import from_arrays
+    from ssao.scene.camera import Camera
+    from ssao.scene.scene import from_arrays
 
     z = -distance
     pos = np.array([[-half, -half, z], [half, -half, z], [half, half, z], [-half, half, z]], dtype=np.float32)
@@ -34,15 +34,15 @@ def plane_scene(distance=5.0, half=50.0):
 
 
 def assert_gltf_reads_as_trimesh_reads_it(path, meshes):
-    """`meshes` (a Scene's) are what trimesh makes of the clean GLB that ssao.gltf
+    """`meshes` (a Scene's) are what trimesh makes of the clean GLB that ssao.scene.gltf
     writes for `path`, the way load_scene read glTF files before it flattened them itself:
     the same meshes in the same order, positions and triangles to the bit (names aside)."""
     import io
 
     import trimesh
 
-    from ssao import scene as scene_mod
-    from ssao.gltf import read_gltf
+    from ssao.scene import scene as scene_mod
+    from ssao.scene.gltf import read_gltf
 
     safe = read_gltf(path)
     with scene_mod._quiet():
@@ -104,7 +104,7 @@ def pytest_configure(config):
         "markers", "needs_system(feature): needs an optional system package (one of "
         + ", ".join(OPTIONAL_SYSTEM) + "); skipped with the package's name where it is missing, "
         "a failure where SSAO_REQUIRE_OPTIONAL=1 (CI)")
-    # The reference cache (ssao.refcache) of the tests is their own, not the user's: a fresh
+    # The reference cache (ssao.evaluation.refcache) of the tests is their own, not the user's: a fresh
     # folder per run, which the CLI subprocesses inherit through the environment.
     import tempfile
 
@@ -117,7 +117,7 @@ def pytest_configure(config):
 # SSAO_REQUIRE_OPTIONAL=1, so in CI a missing one fails instead of skipping.
 
 def _osmesa_loads() -> bool:
-    from ssao.context import load_osmesa_library
+    from ssao.render.context import load_osmesa_library
 
     return load_osmesa_library() is not None
 
@@ -206,9 +206,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
 
 @pytest.fixture
 def room_view(monkeypatch):
-    """The name of a named view (ssao.views) added for the test: the bundled room from a
+    """The name of a named view (ssao.evaluation.views) added for the test: the bundled room from a
     camera of its own, not the file's, so no real model needs fetching."""
-    from ssao import views
+    from ssao.evaluation import views
 
     known, evaluation = views._catalogue()
     view = views.View("room-corner", "room", eye=(5.0, 2.5, 5.0), target=(1.0, 0.5, 1.0), fovy=50.0)
@@ -217,10 +217,10 @@ def room_view(monkeypatch):
 
 
 def require_fetched(model: str) -> None:
-    """Skip the test unless the real model (ssao.models) is fetched; where SSAO_REQUIRE_OPTIONAL
+    """Skip the test unless the real model (ssao.evaluation.models) is fetched; where SSAO_REQUIRE_OPTIONAL
     is set (CI, whose .ci/run fetches them) a missing model fails the test instead.
     SSAO_HIDE_OPTIONAL=models makes fetched models count as missing (tests of this hook)."""
-    from ssao import models
+    from ssao.evaluation import models
 
     hidden = "models" in os.environ.get("SSAO_HIDE_OPTIONAL", "").split(",")
     if hidden or not models.is_fetched(model):

@@ -308,7 +308,7 @@ def main(argv=None) -> int:
             print(python_table(results).splitlines()[-1])
     block = tables_markdown(args.out)
     if args.splice and block:
-        from ssao.evaluate import splice
+        from ssao.evaluation.evaluate import splice
 
         for path in (REPO / "reference_images" / "README.md", REPO / "tests" / "README.md"):
             splice(path, block, TABLES_TAG)

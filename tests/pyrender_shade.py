@@ -36,8 +36,8 @@ def light_pose(camera_pose: np.ndarray) -> np.ndarray:
 def render(path, size, out) -> np.ndarray:
     """pyrender's RGBA8 render of `path` (a file or a bundled scene) at `size` with the camera
     `ssao render` uses, saved to `out` (.npy) and returned."""
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene, resolve_scene_path
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene, resolve_scene_path
 
     path = resolve_scene_path(str(path))
     _, cam = scene_camera(load_scene(path))
@@ -55,8 +55,8 @@ def difference(ours, theirs_rgba8: np.ndarray) -> tuple[dict, np.ndarray]:
     levels of the two images and its 95th percentile, the mean in linear light (each decoded
     with its own curve: sRGB, and pyrender's 2.2 power); and a sheet: ssao | pyrender |
     |difference| x 4."""
-    from ssao import images
-    from ssao.color import srgb_to_linear
+    from ssao.images import io as images
+    from ssao.images.color import srgb_to_linear
 
     theirs = theirs_rgba8.astype(np.float32) / 255.0
     mine = images.read_image(ours)

@@ -6,8 +6,8 @@ fewer CPU features, one thread, without LLVM's optimizations, other sampling pat
 another Mesa release, and zink on lavapipe, from Debian's backports where they can be
 fetched). Each render is compared with the stored reference, level by level, and the result
 per case and variant goes to reference_images/spread.json (what tolerance mode allows, see
-ssao.regression), its summary to reference_images/README.md, and the envelope over all cases
-to ssao/spread_envelope.json (the pytest plugin's default for other projects).
+ssao.images.regression), its summary to reference_images/README.md, and the envelope over all cases
+to ssao/images/spread_envelope.json (the pytest plugin's default for other projects).
 
     python tests/spreads.py [--variants NAME,...] [--no-other-mesa] [--jobs 1]
 
@@ -131,8 +131,8 @@ def worker(out: Path) -> None:
     npz of uint8 levels per case, and the renderer's identity."""
     from test_regression import CASES, missing_feature, render_case
 
-    from ssao import regression
-    from ssao.pipeline import Renderer
+    from ssao.images import regression
+    from ssao.render.pipeline import Renderer
 
     r = Renderer(glsl_dir=os.environ.get("SSAO_TEST_GLSL_DIR") or None)
     try:
@@ -170,7 +170,7 @@ def run_variant(name: str, env: dict, folder: Path) -> tuple[dict, dict] | None:
 
 
 def regression_describe(ident):
-    from ssao import regression
+    from ssao.images import regression
 
     return regression.describe_renderer(ident)
 
@@ -181,7 +181,7 @@ TABLE_TAG = "spread-table"  # <!-- spread-table:begin --> ... :end in reference_
 
 
 def summary_markdown(table, order) -> str:
-    from ssao.regression import CaseSpread, tolerance_from_spread
+    from ssao.images.regression import CaseSpread, tolerance_from_spread
 
     lines = [f"Measured {table.about['date']} by `{table.about['command']}` on {table.about['machine']}; "
              f"{len(table.cases)} cases, each compared level by level with its reference.", "",
@@ -220,9 +220,9 @@ def main(argv=None) -> int:
 
     from test_regression import CASES, SPREAD_FILE, read_reference
 
-    from ssao import regression
-    from ssao.images import write_text
-    from ssao.regression import CaseSpread, SpreadTable
+    from ssao.images import regression
+    from ssao.images.io import write_text
+    from ssao.images.regression import CaseSpread, SpreadTable
 
     other = None if args.no_other_mesa else fetch_other_mesa(args.cache)
     all_variants = variants(other)
@@ -276,12 +276,12 @@ def main(argv=None) -> int:
                    "reference": recorded}
     write_text(SPREAD_FILE, table.to_json())
     env = CaseSpread.envelope(s for per in table.cases.values() for s in per.values())
-    write_text(REPO / "ssao/spread_envelope.json", json.dumps(
+    write_text(REPO / "ssao/images/spread_envelope.json", json.dumps(
         {"about": "the largest difference measured between honest renderers over ssao's reference cases "
                   "(reference_images/spread.json, make spreads)", "envelope": list(astuple(env)),
          "variants": sorted(table.variants)}, indent=1) + "\n")
     block = summary_markdown(table, [n for n in all_variants if n in table.variants])
-    from ssao.evaluate import splice
+    from ssao.evaluation.evaluate import splice
 
     splice(SPREAD_FILE.parent / "README.md", block, TABLE_TAG)
     print(block)

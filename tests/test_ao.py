@@ -9,11 +9,11 @@ import pytest
 
 from conftest import plane_scene
 from hbao_reference import hbao_normal
-from ssao import constants
-from ssao.camera import Camera, look_at
-from ssao.pipeline import scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+from ssao.render import constants
+from ssao.scene.camera import Camera, look_at
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 
 SMALL = RenderSettings(width=160, height=120)
 ROOM_CORNER = (0.0, 0.0, 0.0)       # scenes/make_scenes.py: floor and both walls meet here
@@ -203,7 +203,7 @@ def test_blur_depth_weight_is_scale_invariant(renderer):
     _, cam0 = scene_camera(scene0)
     out = []
     for k in (1.0, 10.0):
-        from ssao.scene import Scene
+        from ssao.scene.scene import Scene
         sc = Scene([(n, p * np.float32(k), i) for n, p, i in scene0.meshes], None, "room")
         pose = cam0.pose.copy()
         pose[:3, 3] *= k
@@ -234,7 +234,7 @@ def test_orthographic_camera(renderer):
 
 
 def test_presets_reproduce_whitepaper_configurations():
-    from ssao.settings import apply_flat, bundled_presets, load_preset
+    from ssao.render.settings import apply_flat, bundled_presets, load_preset
 
     presets = bundled_presets()
     for name, (d, st) in {"6x6": (6, 6), "8x8": (8, 8), "12x6": (12, 6), "16x8": (16, 8)}.items():

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import ssao
-import ssao.api  # the module itself: ssao.api is not imported by `import ssao` alone
-from ssao.camera import Camera, look_at
+import ssao.render.api  # the module itself: ssao.render.api is not imported by `import ssao` alone
+from ssao.scene.camera import Camera, look_at
 from ssao.errors import UserError
-from ssao.pipeline import scene_camera
-from ssao.settings import RenderSettings
+from ssao.render.pipeline import scene_camera
+from ssao.render.settings import RenderSettings
 
 ROOT = Path(__file__).resolve().parents[1]
 W, H = 160, 120
@@ -90,7 +90,7 @@ def test_hardware_depth_round_trips(room, renderer, opts):
 
 
 def test_orthographic_projection(renderer):
-    from ssao.scene import from_arrays
+    from ssao.scene.scene import from_arrays
 
     # A floor and a wall meeting at a corner, seen by an orthographic camera.
     pos = np.array([[-2, 0, -2], [2, 0, -2], [2, 0, 2], [-2, 0, 2],
@@ -123,8 +123,8 @@ def test_no_normals_close_to_with_normals(room, renderer):
 
 
 def test_normals_from_depth_match_the_scenes_normals(room, renderer):
-    from ssao.api import ProjectionCamera
-    from ssao.passes import normals as normals_pass
+    from ssao.render.api import ProjectionCamera
+    from ssao.render.passes import normals as normals_pass
 
     _, _, f, P = room
     ctx = renderer.ctx
@@ -182,7 +182,7 @@ def test_keyword_overrides_and_settings_object(room, renderer):
 
 def test_default_radius_from_depth(room, renderer):
     scene, _, f, P = room
-    r = ssao.api.default_radius(f.depth, P, RenderSettings())
+    r = ssao.render.api.default_radius(f.depth, P, RenderSettings())
     assert 0.3 * f.radius < r < 1.5 * f.radius  # the visible part of the bounds
 
 
@@ -237,7 +237,7 @@ def test_settings_that_need_the_scene_are_refused(name, value):
 def test_a_render_settings_guard_band_and_layers_are_not_used():
     """The same RenderSettings serves Renderer.render and the API: its guard band and second
     layer (how the renderer draws its scene) leave the API's result unchanged."""
-    from ssao.settings import RenderSettings
+    from ssao.render.settings import RenderSettings
 
     depth = np.full((24, 32), 3.0, np.float32)
     depth[8:16, 10:20] = 2.8  # a box in front of a wall, within R of it
@@ -294,7 +294,7 @@ def test_docs_code_blocks_run(tmp_path, monkeypatch):
     assert len(blocks) >= 3
     monkeypatch.chdir(tmp_path)
     ns: dict = {}
-    restore = ssao.api._egl_current()  # the docs make contexts; the session renderer's must stay current
+    restore = ssao.render.api._egl_current()  # the docs make contexts; the session renderer's must stay current
     try:
         for block in blocks:
             exec(compile(block, "docs/api.md", "exec"), ns)  # noqa: S102 - our own docs

@@ -143,7 +143,7 @@ def test_unreadable_jobs_file_and_bad_batch_flags(cli, tmp_path):
 
 
 def test_lp_num_threads_shares_the_cores():
-    from ssao.batch import lp_num_threads
+    from ssao.apps.batch import lp_num_threads
 
     assert lp_num_threads(1, environ={}, cores=16) == 16
     assert lp_num_threads(4, environ={}, cores=16) == 4
@@ -152,7 +152,7 @@ def test_lp_num_threads_shares_the_cores():
 
 
 def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
-    from ssao.batch import Progress
+    from ssao.apps.batch import Progress
 
     plain = io.StringIO()
     p = Progress(2, plain, tty=False)
@@ -170,7 +170,7 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_otherwise():
 
 
 def test_manifest_drops_a_torn_line_and_locks_its_folder(tmp_path):
-    from ssao.batch import Manifest
+    from ssao.apps.batch import Manifest
     from ssao.errors import UserError
 
     good = {"key": "a", "status": "ok"}
@@ -235,7 +235,7 @@ def test_local_batch_equals_ssao_render_byte_for_byte(local_run):
     assert all(r["timings"]["render_s"] > 0 and "scene3d" in r["timings"]["passes_ms"] for r in recs)
     # each of the two workers ran llvmpipe on its share of the cores (LP_NUM_THREADS), as Mesa counts
     # its rasterizer threads in the worker
-    from ssao.batch import lp_num_threads
+    from ssao.apps.batch import lp_num_threads
 
     assert [r["gl_threads"] for r in recs] == [lp_num_threads(2, environ={})] * 2, recs
 
@@ -324,7 +324,7 @@ def test_bad_jobs_are_recorded_and_the_others_go_on(cli, tmp_path):
 
 
 def test_a_crashed_worker_is_replaced_and_its_job_retried(cli, tmp_path, monkeypatch):
-    from ssao.batch import CRASH_HOOK
+    from ssao.apps.batch import CRASH_HOOK
 
     jobs = write_jobs(tmp_path / "jobs.jsonl", [{"scene": "nave", "size": SIZE, "output": f"v{i}.png",
                                                  "orbit": [i * 90, 0]} for i in range(2)])
@@ -372,7 +372,7 @@ def test_ctrl_c_leaves_a_consistent_manifest(tmp_path, where):
 
 def test_ctrl_c_while_the_dask_local_cluster_starts(tmp_path, monkeypatch):
     pytest.importorskip("distributed")
-    from ssao.batch_dask import STALL_HOOK
+    from ssao.apps.batch_dask import STALL_HOOK
 
     jobs = write_jobs(tmp_path / "jobs.jsonl", [{"scene": "nave", "size": SIZE, "output": "sub/v.png"}])
     env = {**os.environ, STALL_HOOK: "1"}  # the cluster's start-up never ends: Ctrl-C must end it
@@ -424,10 +424,10 @@ def test_a_dask_worker_loads_the_shipped_scene_files_and_caches_the_scene(tmp_pa
 
     import numpy as np
 
-    from ssao.batch import WorkerState, digest, scene_files
+    from ssao.apps.batch import WorkerState, digest, scene_files
     from ssao.errors import UserError
-    from ssao.gltf_writer import Mesh, Node, write_gltf
-    from ssao.scene import load_scene
+    from ssao.scene.gltf_writer import Mesh, Node, write_gltf
+    from ssao.scene.scene import load_scene
 
     src = tmp_path / "client" / "model.gltf"
     src.parent.mkdir()
@@ -471,7 +471,7 @@ def test_a_scheduler_without_workers_is_exit_2_naming_dask_worker(cli, tmp_path,
 
     from distributed import LocalCluster
 
-    from ssao import batch_dask
+    from ssao.apps import batch_dask
 
     monkeypatch.setattr(batch_dask, "WORKER_WAIT_S", 0.5)
     jobs = write_jobs(tmp_path / "jobs.jsonl", [{"scene": "nave", "size": SIZE}])

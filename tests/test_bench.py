@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from ssao import bench, constants
-from ssao.passes.common import draw_fullscreen, fullscreen_spec
-from ssao.pipeline import render_size, scene_camera
-from ssao.scene import load_scene
-from ssao.settings import DEFAULT_SLICE_QUALITY, SLICE_QUALITIES, RenderSettings
+from ssao.apps import bench
+from ssao.render import constants
+from ssao.render.passes.common import draw_fullscreen, fullscreen_spec
+from ssao.render.pipeline import render_size, scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import DEFAULT_SLICE_QUALITY, SLICE_QUALITIES, RenderSettings
 
 RECORD_KEYS = {"msaa", "half_res", "directions", "steps", "blur", "frame_ms", "passes", "fetch_limit_ms"}
 # The whitepaper's columns per table (directions x steps), in order.
@@ -252,7 +253,7 @@ def test_bench_of_a_slice_engine(tmp_path):
 def test_the_tables_run_on_the_whitepaper_preset_and_slice_levels_on_the_defaults():
     """The whitepaper's tables time the whitepaper's method (the SDK's settings), whatever
     ssao's defaults; a slice engine's default level is the default frame."""
-    from ssao.settings import whitepaper_settings
+    from ssao.render.settings import whitepaper_settings
 
     cfg = next(c for c in bench.configurations() if c.id == bench.BASELINE_ID)
     # (blur_res, which only a half-res AO reads, is the table cell's)
@@ -266,12 +267,12 @@ def test_the_tables_run_on_the_whitepaper_preset_and_slice_levels_on_the_default
 def test_every_renderer_of_a_run_is_released(monkeypatch, tmp_path):
     """One Renderer per set of render targets, each released at the end: two --preset files of
     one name (one id, the same targets) share one, which once left a Renderer unreleased."""
-    import ssao.pipeline
-    from ssao.settings import bundled_presets
+    import ssao.render.pipeline
+    from ssao.render.settings import bundled_presets
 
     made, released = [], []
 
-    class Counted(ssao.pipeline.Renderer):
+    class Counted(ssao.render.pipeline.Renderer):
         def __init__(self, *a, **kw):
             super().__init__(*a, **kw)
             made.append(self)
@@ -280,7 +281,7 @@ def test_every_renderer_of_a_run_is_released(monkeypatch, tmp_path):
             released.append(self)
             super().release()
 
-    monkeypatch.setattr(ssao.pipeline, "Renderer", Counted)
+    monkeypatch.setattr(ssao.render.pipeline, "Renderer", Counted)
     copy = tmp_path / "accurate.toml"
     copy.write_text(bundled_presets()["accurate"].read_text())
     result = bench.run_bench("room", "16x12", frames=1, warmup=0, configs=bench.BASELINE_ID,

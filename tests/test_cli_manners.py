@@ -123,7 +123,7 @@ def _bash_complete(script: Path, line: str) -> list[str]:
 
 def test_bash_completion_completes_subcommands_flags_and_choices(tmp_path):
     from ssao.cli.main import build_parser
-    from ssao.settings import TECHNIQUES
+    from ssao.render.settings import TECHNIQUES
 
     script = _script("bash", tmp_path)
     r = subprocess.run(["bash", "-n", str(script)], capture_output=True, text=True, timeout=60)
@@ -170,7 +170,7 @@ zpty -d z
 
 
 def test_version_without_a_gl_driver_still_answers(cli, monkeypatch):
-    from ssao import context
+    from ssao.render import context
     from ssao.errors import UserError
 
     def no_gl(*a, **k):
@@ -185,7 +185,7 @@ def test_version_without_a_gl_driver_still_answers(cli, monkeypatch):
 def test_a_plain_render_imports_only_what_it_uses(tmp_path):
     """A command-line render pays for every module it imports (BENCHMARKS.md, issue 21: ssao
     render end to end): none of these are needed to render a bundled scene to a PNG."""
-    unused = ("importlib.metadata", "PIL", "numpy.ma", "ssao.compare", "ssao.reference",
+    unused = ("importlib.metadata", "PIL", "numpy.ma", "ssao.evaluation.compare", "ssao.evaluation.reference",
               "xml.etree.ElementTree", "zipfile")
     code = ("import sys\nfrom ssao.cli.main import main\n"
             f"code = main(['render', 'room', '--size', '32x24', '-o', {str(tmp_path / 'r.png')!r}])\n"

@@ -10,8 +10,8 @@ import pytest
 
 from conftest import run_cli
 from gltf_doc import Doc
-from ssao import images
-from ssao.color import encode_srgb, parse_background, srgb_to_linear
+from ssao.images import io as images
+from ssao.images.color import encode_srgb, parse_background, srgb_to_linear
 from ssao.errors import UserError
 from test_materials import pixel, quad
 from test_view import xdisplay  # noqa: F401  (the Xvfb display fixture)
@@ -63,8 +63,8 @@ def test_srgb_encode_inverts_the_decode():
 
 
 def test_the_8_bit_encode_gives_the_bytes_of_the_float_encode_as_a_png_stores_them():
-    from ssao.color import display_pixels, encode_srgb8
-    from ssao.images import png_pixels
+    from ssao.images.color import display_pixels, encode_srgb8
+    from ssao.images.io import png_pixels
 
     rng = np.random.default_rng(3)
     special = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, -1.0, 2.0, 1.0, 1e-30, 0.0031308, 0.5], np.float32)

@@ -1,5 +1,5 @@
-"""Fidelity metrics (ssao.metrics), the comparison against the ray-traced ground truth
-(ssao.compare), the fidelity regression bound of HBAO normal quality, and `ssao compare`."""
+"""Fidelity metrics (ssao.images.metrics), the comparison against the ray-traced ground truth
+(ssao.evaluation.compare), the fidelity regression bound of HBAO normal quality, and `ssao compare`."""
 from __future__ import annotations
 
 import json
@@ -10,7 +10,7 @@ import pytest
 
 from conftest import run_cli
 
-from ssao import metrics
+from ssao.images import metrics
 
 # --- metrics --------------------------------------------------------------------------------
 
@@ -98,10 +98,10 @@ MARGIN_RMSE = 0.015
 @pytest.fixture(scope="module")
 def room_compare(renderer):
     pytest.importorskip("embreex")
-    from ssao.compare import run_compare
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.evaluation.compare import run_compare
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     scene, cam = scene_camera(load_scene("room"))
     return run_compare(scene, cam, RenderSettings(width=160, height=120), spp=64, renderer=renderer,
@@ -130,7 +130,7 @@ def test_room_slice_engines_keep_their_fidelity_and_beat_hbao(room_compare, key)
 
 
 def test_compare_result_is_complete(room_compare):
-    from ssao import compare
+    from ssao.evaluation import compare
 
     res = room_compare
     assert [c.key for c in res.candidates] == ["hbao-low", "hbao-normal", "hbao-high", "raymarch"] + [
@@ -154,7 +154,7 @@ def test_compare_result_is_complete(room_compare):
 
 
 def test_depth_agreement_flags_mismatches():
-    from ssao.compare import depth_agreement
+    from ssao.evaluation.compare import depth_agreement
 
     a = np.ones((4, 4), np.float32)
     b = a.copy()
@@ -170,7 +170,7 @@ def test_depth_agreement_flags_mismatches():
 def test_cli_compare_writes_sheet_and_tables(tmp_path):
     pytest.importorskip("embreex")
     pytest.importorskip("matplotlib")
-    from ssao.images import read_image
+    from ssao.images.io import read_image
 
     out = tmp_path / "cmp"
     p = run_cli("compare", "room", "--size", "96x72", "--spp", "4", "-o", out, "--quiet", "--no-warmup")

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from conftest import plane_scene, run_cli
-from ssao.camera import Camera, look_at
-from ssao.pipeline import scene_camera
-from ssao.scene import from_arrays, load_scene
-from ssao.settings import RenderSettings
+from ssao.scene.camera import Camera, look_at
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import from_arrays, load_scene
+from ssao.render.settings import RenderSettings
 
 SMALL = RenderSettings(width=160, height=120)
 
@@ -48,7 +48,7 @@ def test_sphere_centre_normal_points_at_camera(renderer):
 
 
 def _write_child_node_scene(path):
-    from ssao.gltf_writer import Mesh, Node, PerspectiveCamera, write_gltf
+    from ssao.scene.gltf_writer import Mesh, Node, PerspectiveCamera, write_gltf
 
     pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], dtype=np.float32)
     idx = np.array([[0, 1, 2], [0, 2, 3]])
@@ -99,7 +99,7 @@ def test_msaa4_resolved_depth_equals_single_sample_away_from_edges(renderer):
 def _fronto_parallel_scene(path):
     """Quads at several depths, all facing a rotated camera: depth is constant on each, so a
     sub-pixel difference in where the two renderers sample cannot change it."""
-    from ssao.gltf_writer import Mesh, Node, write_gltf
+    from ssao.scene.gltf_writer import Mesh, Node, write_gltf
 
     pose = look_at((2.0, 1.0, 3.0), (0.0, 0.0, -4.0))
     right, up, back = pose[:3, 0], pose[:3, 1], pose[:3, 2]
@@ -157,7 +157,7 @@ def test_depth_on_tilted_floor_matches_ray_intersection(renderer):
 
 @pytest.mark.needs_system("osmesa")
 def test_egl_and_osmesa_agree():
-    from ssao.pipeline import Renderer
+    from ssao.render.pipeline import Renderer
 
     scene, cam = scene_camera(load_scene("spheres"))
     frames = {}
@@ -186,7 +186,7 @@ def test_render_cli_writes_each_output_with_its_documented_mapping(tmp_path, ren
     the same settings: -o the composite (colour x AO), --ao-out the AO, --depth-out the linear
     depth (raw in EXR, / the farthest surface in PNG, background 0), --normal-out the eye-space
     normals (raw in EXR, n*0.5+0.5 in PNG, background 0), --color-out Scene3D's colour before AO."""
-    from ssao.images import read_image
+    from ssao.images.io import read_image
 
     out = {k: tmp_path / f"{k}.{ext}" for k, ext in (("main", "png"), ("main_f", "exr"), ("ao", "exr"),
                                                       ("ao_p", "png"), ("d", "exr"), ("d_p", "png"), ("n", "exr"),
@@ -315,7 +315,7 @@ def test_exr_composite_is_float_not_8bit(tmp_path):
     out = tmp_path / "c.exr"
     r = run_cli("render", "room", "--size", "64x48", "-o", out)
     assert r.returncode == 0, r.stderr
-    from ssao.images import read_image
+    from ssao.images.io import read_image
 
     img = read_image(out)
     assert img.dtype == np.float32
@@ -341,7 +341,7 @@ def _flat(scene):
 
 
 def test_draw_order_is_a_permutation_of_whole_triangles():
-    from ssao.passes.scene3d import DrawOrder
+    from ssao.render.passes.scene3d import DrawOrder
 
     scene, cam = scene_camera(load_scene(NAVE))
     pos, tri = _flat(scene)
@@ -353,7 +353,7 @@ def test_draw_order_is_a_permutation_of_whole_triangles():
 
 
 def test_draw_order_puts_the_nearer_quad_first_and_follows_the_camera():
-    from ssao.passes.scene3d import DrawOrder
+    from ssao.render.passes.scene3d import DrawOrder
 
     quad = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
     pos = np.concatenate([quad, quad + [0, 0, -10]]).astype(np.float32)  # a near and a far quad
@@ -369,7 +369,7 @@ def test_draw_order_changes_depth_only_at_z_ties_and_not_with_history(renderer):
     """Front to back rejects hidden fragments early; the image is the file order's except where
     two surfaces meet within z-buffer precision, and a view renders the same whatever view
     came before it."""
-    from ssao.passes import scene3d
+    from ssao.render.passes import scene3d
 
     scene, cam = scene_camera(load_scene(NAVE))
     _, side = scene_camera(scene, orbit=(40.0, 10.0))

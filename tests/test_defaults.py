@@ -1,4 +1,4 @@
-"""The defaults are the measured choice: ssao.settings' defaults are the preset that `ssao
+"""The defaults are the measured choice: ssao.render.settings' defaults are the preset that `ssao
 tune` wrote against the ray-traced truth (docs/quality/tuned-default.toml, QUALITY.md's
 "Defaults and why"), and the bundled presets that issue 18 names load and differ as stated."""
 from __future__ import annotations
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from ssao.settings import RenderSettings, apply_flat, flat_value, load_preset, whitepaper_settings
+from ssao.render.settings import RenderSettings, apply_flat, flat_value, load_preset, whitepaper_settings
 
 ROOT = Path(__file__).resolve().parents[1]
 TUNED = ROOT / "docs" / "quality" / "tuned-default.toml"
@@ -46,7 +46,7 @@ def test_render_help_names_every_bundled_preset():
     from contextlib import redirect_stdout
 
     from ssao.cli.main import build_parser
-    from ssao.settings import bundled_presets
+    from ssao.render.settings import bundled_presets
 
     out = io.StringIO()
     with redirect_stdout(out), pytest.raises(SystemExit):

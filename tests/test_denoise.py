@@ -9,11 +9,11 @@ import pytest
 from conftest import plane_scene
 from detail_reference import detail_blur, detail_upsample
 from test_slices import merge
-from ssao import constants
-from ssao.camera import Camera, look_at
-from ssao.pipeline import scene_camera
-from ssao.scene import from_arrays, load_scene
-from ssao.settings import BlurSettings, RenderSettings
+from ssao.render import constants
+from ssao.scene.camera import Camera, look_at
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import from_arrays, load_scene
+from ssao.render.settings import BlurSettings, RenderSettings
 
 W, H = 120, 90
 # The 15x15 footprint of the whitepaper's blur for all three, so that they differ in their
@@ -39,7 +39,7 @@ def crease_scene():
 def _blur(renderer, ao, ao_z, depth, normal, cam, blur, scale=1):
     """Both blur passes (glsl/blur.frag) on numpy inputs (rows top first); returns (h, w) AO.
     `scale` 2: a half-res AO blurred at its own resolution."""
-    from ssao.passes import blur as blur_pass
+    from ssao.render.passes import blur as blur_pass
 
     ctx = renderer.ctx
     renderer.make_current()
@@ -189,7 +189,7 @@ def test_detail_mode_properties(renderer, over):
 
 @pytest.mark.parametrize("half_res", [False, True], ids=["full", "half"])
 def test_api_detail_mode_agrees_with_the_renderer(renderer, half_res):
-    from ssao import api
+    from ssao.render import api
 
     scene, cam = scene_camera(load_scene("room"))
     # No guard band: the API has only the buffers it is given (it does not use one).
@@ -215,7 +215,7 @@ def test_settings_and_flags(tmp_path):
     assert RenderSettings().with_overrides(blur_mode="detail", blur_normal_power=4).blur == \
         BlurSettings(mode="detail", normal_power=4.0)
     # each mode has its own kernel where none is given; given ones apply to both
-    from ssao.settings import BLUR_MODE_DEFAULTS
+    from ssao.render.settings import BLUR_MODE_DEFAULTS
 
     for mode, (k, sharp) in BLUR_MODE_DEFAULTS.items():
         b = BlurSettings(mode=mode)

@@ -9,12 +9,12 @@ import pytest
 
 from conftest import run_cli
 from test_slices import merge
-from ssao import metrics
-from ssao.camera import Camera
-from ssao.pipeline import scene_camera
-from ssao.reference import reference_for
-from ssao.scene import from_arrays, load_scene
-from ssao.settings import RenderSettings
+from ssao.images import metrics
+from ssao.scene.camera import Camera
+from ssao.render.pipeline import scene_camera
+from ssao.evaluation.reference import reference_for
+from ssao.scene.scene import from_arrays, load_scene
+from ssao.render.settings import RenderSettings
 
 W, H = 96, 72
 S = RenderSettings(width=W, height=H)

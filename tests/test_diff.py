@@ -1,4 +1,4 @@
-"""Tests for ssao.imagediff and the `ssao diff` command; no GL needed."""
+"""Tests for ssao.images.imagediff and the `ssao diff` command; no GL needed."""
 
 import argparse
 import json
@@ -11,8 +11,8 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from ssao import imagediff, images
-from ssao.imagediff import Verdict
+from ssao.images import imagediff, io as images
+from ssao.images.imagediff import Verdict
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -253,7 +253,7 @@ def test_a_failing_block_fails(tmp_path):
 
 
 def test_import_check_catches_a_renamed_function():
-    assert import_errors("from ssao.pipeline import Renderer, scene_camera\nimport ssao.metrics\n") == []
-    assert import_errors("from ssao.pipeline import Renderer, no_such_thing\n") == \
-        ["line 1: ssao.pipeline has no no_such_thing"]
+    assert import_errors("from ssao.render.pipeline import Renderer, scene_camera\nimport ssao.images.metrics\n") == []
+    assert import_errors("from ssao.render.pipeline import Renderer, no_such_thing\n") == \
+        ["line 1: ssao.render.pipeline has no no_such_thing"]
     assert "No module named" in import_errors("import ssao.no_such_module\n")[0]

@@ -1,6 +1,6 @@
-"""The evaluation machinery: candidates as data (ssao.evaluate), the reference cache
-(ssao.refcache), `ssao compare` across scenes, `ssao tune`, the named views and the real
-models (ssao.views, ssao.models)."""
+"""The evaluation machinery: candidates as data (ssao.evaluation.evaluate), the reference cache
+(ssao.evaluation.refcache), `ssao compare` across scenes, `ssao tune`, the named views and the real
+models (ssao.evaluation.views, ssao.evaluation.models)."""
 from __future__ import annotations
 
 import json
@@ -11,7 +11,7 @@ import pytest
 
 from conftest import require_fetched, run_cli
 
-from ssao import evaluate
+from ssao.evaluation import evaluate
 from ssao.errors import UserError
 
 
@@ -74,9 +74,9 @@ def test_noise_ceiling_matches_the_correlation_of_a_noisy_estimate():
 
 def test_reference_cache_reuses_and_keys(tmp_path, monkeypatch):
     pytest.importorskip("embreex")
-    from ssao import refcache
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene
+    from ssao.evaluation import refcache
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene
 
     monkeypatch.setenv("SSAO_CACHE_DIR", str(tmp_path))
     scene, cam = scene_camera(load_scene("room"))
@@ -129,7 +129,7 @@ def test_cli_compare_across_scenes_with_candidates(tmp_path):
     md = (out / "summary.md").read_text()
     assert "### affine Pearson r" in md and "| noblur" in md and "| mean | worst |" in md
     # The truths went to the cache: loading them again traces nothing.
-    from ssao.settings import RenderSettings
+    from ssao.render.settings import RenderSettings
 
     truths = evaluate.load_truths(["room", "spheres"], RenderSettings(width=64, height=48), spp=4)
     assert all(t.from_cache for t in truths)
@@ -165,7 +165,7 @@ def test_cli_compare_bad_candidates(tmp_path, args, msg):
 def test_tune_writes_a_preset_that_scores_at_least_the_start(tmp_path, renderer):
     pytest.importorskip("embreex")
     from ssao.cli.main import main
-    from ssao.settings import RenderSettings, load_preset
+    from ssao.render.settings import RenderSettings, load_preset
 
     out = tmp_path / "tuned.toml"
     p = run_cli("tune", "room", "thin", "--size", "96x72", "--spp", "8", "--budget", "4", "--quiet", "-o", out)
@@ -193,8 +193,8 @@ def test_tune_writes_a_preset_that_scores_at_least_the_start(tmp_path, renderer)
 
 def test_tune_search_is_deterministic(renderer):
     pytest.importorskip("embreex")
-    from ssao import tune
-    from ssao.settings import RenderSettings
+    from ssao.evaluation import tune
+    from ssao.render.settings import RenderSettings
 
     st = RenderSettings(width=48, height=36)
     truths = evaluate.load_truths(["room", "spheres"], st, spp=4)
@@ -229,7 +229,7 @@ def test_tune_bad_input(tmp_path, capsys, args, msg):
 
 
 def test_tune_space_is_checked(tmp_path):
-    from ssao import tune
+    from ssao.evaluation import tune
 
     for tech in ("hbao", "raymarch"):
         assert tune.load_space(tech)
@@ -248,8 +248,8 @@ def test_tune_space_is_checked(tmp_path):
 # --- named views and real models ----------------------------------------------------------------
 
 def test_views_catalogue_is_consistent():
-    from ssao import models, views
-    from ssao.scene import bundled_scenes
+    from ssao.evaluation import models, views
+    from ssao.scene.scene import bundled_scenes
 
     cat = views.views()
     ev = views.evaluation_set()
@@ -266,8 +266,8 @@ def test_views_catalogue_is_consistent():
 def test_eye_and_target_flags(tmp_path):
     p = run_cli("render", "room", "--size", "32x24", "--eye=4,2,4", "-o", tmp_path / "a.png")
     assert p.returncode == 2 and "--eye and --target go together" in p.stderr
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene
 
     _, cam = scene_camera(load_scene("room"), eye=(4.0, 2.0, 4.0), target=(1.0, 0.0, 1.0))
     assert np.allclose(cam.pose[:3, 3], (4, 2, 4))
@@ -276,7 +276,7 @@ def test_eye_and_target_flags(tmp_path):
 
 
 def test_urdf_rpy_is_fixed_axis_xyz():
-    from ssao.models import _rpy
+    from ssao.evaluation.models import _rpy
 
     def rx(a):
         c, s = math.cos(a), math.sin(a)
@@ -297,8 +297,8 @@ def test_urdf_rpy_is_fixed_axis_xyz():
 @pytest.mark.parametrize("name,triangles", [("samurai", 124706), ("panda", 102751), ("bicycle", 17630)])
 def test_real_models_load(name, triangles):
     require_fetched(name)
-    from ssao import models
-    from ssao.scene import load_scene
+    from ssao.evaluation import models
+    from ssao.scene.scene import load_scene
 
     s = load_scene(models.model_path(name))
     # The loader drops zero-area triangles (83 of the samurai's 124,789).
@@ -308,8 +308,8 @@ def test_real_models_load(name, triangles):
 
 def test_real_view_renders(renderer):
     require_fetched("samurai")
-    from ssao.settings import RenderSettings
-    from ssao.views import open_scene
+    from ssao.render.settings import RenderSettings
+    from ssao.evaluation.views import open_scene
 
     scene, cam, _ = open_scene("samurai-eaves")
     f = renderer.render(scene, cam, RenderSettings(width=64, height=48))
@@ -324,6 +324,6 @@ def test_cli_reference_reads_the_cache(tmp_path):
     b = run_cli(*args, "-o", tmp_path / "b.exr")
     assert a.returncode == 0 and b.returncode == 0, a.stderr + b.stderr
     assert json.loads(a.stdout)["from_cache"] is False and json.loads(b.stdout)["from_cache"] is True
-    from ssao.images import read_image
+    from ssao.images.io import read_image
 
     assert np.array_equal(read_image(tmp_path / "a.exr"), read_image(tmp_path / "b.exr"))

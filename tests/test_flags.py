@@ -8,7 +8,7 @@ import json
 import pytest
 
 from conftest import run_cli
-from ssao.settings import FLAT_NAMES, RenderSettings, flat_value
+from ssao.render.settings import FLAT_NAMES, RenderSettings, flat_value
 
 
 def _render_parser():

@@ -9,9 +9,9 @@ import struct
 
 import numpy as np
 
-from ssao.pipeline import scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 
 
 def _cube():

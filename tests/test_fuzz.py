@@ -383,9 +383,9 @@ class _Opens:
 
 
 def _allowed_roots(folder: Path) -> list[str]:
-    import ssao.scene
+    import ssao.scene.scene
 
-    roots = {sys.prefix, sys.base_prefix, sys.exec_prefix, str(Path(ssao.scene.__file__).resolve().parent),
+    roots = {sys.prefix, sys.base_prefix, sys.exec_prefix, str(Path(ssao.scene.scene.__file__).resolve().parent),
              str(folder.resolve())}
     return [os.path.realpath(r) for r in roots]
 
@@ -469,7 +469,7 @@ def case_files(case: Case, prefix: str):
 def load_case(case: Case):
     """Build the case's files and load them in-process with all guards; returns the
     outcome ('ok' or the UserError text)."""
-    from ssao.scene import load_scene
+    from ssao.scene.scene import load_scene
 
     _Opens.install()
     with case_files(case, "ssao-fuzz-") as (root, folder, path):
@@ -547,7 +547,7 @@ def test_fuzz_render_cli(case):
         new = after - set(before)
         if r.returncode == 0:
             assert new == {out}, msg
-            from ssao.images import read_image
+            from ssao.images.io import read_image
 
             assert read_image(out).shape == (24, 32, 3)
         else:

@@ -8,8 +8,8 @@ import pytest
 
 from gltf_doc import Doc
 from ssao.errors import UserError
-from ssao.gltf.accessors import dequantize
-from ssao.scene import load_scene
+from ssao.scene.gltf.accessors import dequantize
+from ssao.scene.scene import load_scene
 
 TRI = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint16)
 # a unit square in the plane z = 0.25

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from ssao.errors import UserError
-from ssao.pipeline import scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "fixtures" / "gltf_corpus"

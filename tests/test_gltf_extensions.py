@@ -14,7 +14,7 @@ import pytest
 from conftest import assert_gltf_reads_as_trimesh_reads_it, run_cli
 from gltf_doc import Doc
 from ssao.errors import UserError
-from ssao.scene import load_scene
+from ssao.scene.scene import load_scene
 
 BOX = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], np.float32)
 BOX_F = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4], [3, 6, 2], [3, 7, 6],
@@ -188,8 +188,8 @@ def test_draco_header_with_metadata_is_parsed():
     """A metadata block (one attribute's and the geometry's, with a sub-metadata) is skipped."""
     from pathlib import Path
 
-    from ssao.gltf.ext.draco import header_counts
-    from ssao.gltf.validation import Checker
+    from ssao.scene.gltf.ext.draco import header_counts
+    from ssao.scene.gltf.validation import Checker
 
     def meta(entries, subs=()):
         out = _varint(len(entries))
@@ -230,7 +230,7 @@ def test_gpu_instances_are_placed_by_translation_rotation_scale(tmp_path):
 
 
 def test_instance_counts_meet_the_limits(tmp_path, monkeypatch):
-    from ssao.gltf import limits
+    from ssao.scene.gltf import limits
 
     doc = box_doc()
     attrs = {"TRANSLATION": doc.accessor(np.zeros((50, 3), np.float32))}

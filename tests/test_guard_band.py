@@ -11,11 +11,11 @@ import pytest
 
 from conftest import plane_scene, run_cli
 from test_slices import merge
-from ssao import constants
-from ssao.camera import Camera, look_at, widened
-from ssao.pipeline import render_size, scene_camera
-from ssao.scene import from_arrays, load_scene
-from ssao.settings import RenderSettings
+from ssao.render import constants
+from ssao.scene.camera import Camera, look_at, widened
+from ssao.render.pipeline import render_size, scene_camera
+from ssao.scene.scene import from_arrays, load_scene
+from ssao.render.settings import RenderSettings
 
 W, H = 160, 120
 
@@ -133,7 +133,7 @@ def test_debug_views_and_bad_values(tmp_path):
     r = run_cli("render", "room", "--size", "64x48", "--guard-band", "0.2", "--msaa", "4", "--debug-view", "edges",
                 "-o", out)
     assert r.returncode == 0, r.stderr
-    from ssao import images
+    from ssao.images import io as images
     assert images.read_image(str(out)).shape[:2] == (48, 64)
     for bad in ("-0.1", "1.5", "nan"):
         r = run_cli("render", "room", "--size", "64x48", "--guard-band", bad, "-o", tmp_path / "x.png")
@@ -153,7 +153,7 @@ def test_bent_normals_are_cropped_too(renderer, half_res):
 
 
 def test_pass_regions_cover_what_the_crop_reads():
-    from ssao.ao_stage import pass_regions
+    from ssao.render.ao_stage import pass_regions
 
     size, crop = (200, 150), (24, 16, 152, 118)
     full = pass_regions(size, size, crop, half_res=False, ao_res_blur=False, blur=True, taps=7)
@@ -191,7 +191,7 @@ def test_passes_outside_the_crop_read_nothing_stale(renderer, over):
 def test_the_targets_hold_only_what_the_crop_reads(renderer, over):
     """Under a guard band the AO stage's targets are the size of their passes' regions
     (llvmpipe clears every byte it allocates), and the composite's the size of the crop."""
-    from ssao.ao_stage import pass_regions
+    from ssao.render.ao_stage import pass_regions
 
     scene, cam = scene_camera(load_scene("room"))
     s = RenderSettings(width=W, height=H, guard_band=0.3).with_overrides(**over)

@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ssao import constants
-from ssao.pipeline import scene_camera
-from ssao.scene import load_scene
-from ssao.settings import BlurSettings, RenderSettings, whitepaper_settings
+from ssao.render import constants
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import BlurSettings, RenderSettings, whitepaper_settings
 
 SHARPNESS = 40.0
 
@@ -23,7 +23,7 @@ def _at_texels(full):
 def _upsample(renderer, depth, ao_half, depth_half):
     """Run glsl/upsample.frag in the bilateral mode (depth weights alone; the detail mode:
     test_denoise) on numpy inputs (rows top first); returns the (H, W) AO."""
-    from ssao.passes import upsample as upsample_pass
+    from ssao.render.passes import upsample as upsample_pass
 
     ctx = renderer.ctx
     renderer.make_current()
@@ -135,7 +135,7 @@ def test_ao_res_blur_agrees_with_the_full_res_blur(renderer, name):
 
 def test_ao_res_blur_is_as_faithful_to_ground_truth(renderer):
     pytest.importorskip("embreex")
-    from ssao.compare import run_compare
+    from ssao.evaluation.compare import run_compare
 
     scene, cam = scene_camera(load_scene("room"))
     r = {}
@@ -175,7 +175,7 @@ def test_api_returns_full_size_half_res_ao(renderer):
 
 
 def test_which_frames_draw_the_ao_resolution_gbuffer():
-    from ssao.pipeline import ao_gbuffer
+    from ssao.render.pipeline import ao_gbuffer
 
     s = RenderSettings(width=160, height=120).with_overrides(half_res=True)  # the default at half res
     assert ao_gbuffer(s, 1)
@@ -191,7 +191,7 @@ def test_which_frames_draw_the_ao_resolution_gbuffer():
 
 
 def _split(renderer, scene, cam, s, on):
-    import ssao.pipeline as pl
+    import ssao.render.pipeline as pl
 
     old, pl.AO_GBUFFER = pl.AO_GBUFFER, on
     try:

@@ -2,7 +2,7 @@
 one-pixel camera shift must FAIL the comparison of tests/test_regression.py, in exact mode and
 in tolerance mode with the widest measured spread, and an identical render must PASS with zero
 error. The baselines are fresh renders, not the stored references, so these tests hold on any
-renderer. Also: which mode and tolerance a renderer gets (ssao.regression.judge)."""
+renderer. Also: which mode and tolerance a renderer gets (ssao.images.regression.judge)."""
 from __future__ import annotations
 
 import dataclasses
@@ -15,9 +15,9 @@ import pytest
 from test_regression import (CASES, DIFF_DIR, HEIGHT, REPO, SPREAD_FILE, Case, assert_matches,
                              case_scene_camera, case_settings, compare_to, quantize, render_case)
 
-from ssao import regression
-from ssao.imagediff import Verdict
-from ssao.regression import LSB, CaseSpread, Judgement, SpreadTable
+from ssao.images import regression
+from ssao.images.imagediff import Verdict
+from ssao.images.regression import LSB, CaseSpread, Judgement, SpreadTable
 
 # Every scene with every configuration, cycling through the resolution x MSAA combinations, so
 # each axis value is covered without rendering all cases again.
@@ -70,7 +70,7 @@ def test_identical_render_passes_with_zero_error(case, renderer):
 @pytest.mark.parametrize("delta", [0.05, -0.05])
 @pytest.mark.parametrize("case", SAMPLE, ids=lambda c: c.id)
 def test_contrast_change_fails(case, delta, renderer):
-    from ssao.settings import flat_value
+    from ssao.render.settings import flat_value
 
     base = base_render(renderer, case)
     contrast = flat_value(case_settings(case), "contrast") + delta  # the case's own engine's contrast

@@ -51,7 +51,7 @@ def test_every_help_default_is_the_options_default():
 
 
 def test_compare_help_names_the_builtin_candidates():
-    from ssao.evaluate import builtin_candidates
+    from ssao.evaluation.evaluate import builtin_candidates
 
     cands = builtin_candidates()
     text = _help("ssao compare")
@@ -62,7 +62,7 @@ def test_compare_help_names_the_builtin_candidates():
 
 
 def test_bench_help_counts_its_configurations():
-    from ssao import bench
+    from ssao.apps import bench
 
     configs = bench.configurations()
     whitepaper = [c for c in configs if not c.id.endswith("-fullblur")]
@@ -72,7 +72,7 @@ def test_bench_help_counts_its_configurations():
 
 
 def test_preset_lists_are_the_bundled_presets():
-    from ssao.settings import bundled_presets
+    from ssao.render.settings import bundled_presets
 
     names = set(bundled_presets())
     for path in ("ssao render", "ssao view", "ssao compare", "ssao batch"):
@@ -84,7 +84,7 @@ def test_preset_lists_are_the_bundled_presets():
 
 
 def test_quality_levels_are_the_settings():
-    from ssao.settings import QUALITIES, SLICE_QUALITIES
+    from ssao.render.settings import QUALITIES, SLICE_QUALITIES
 
     for path in ("ssao render", "ssao compare", "ssao tune"):
         assert set(_option(path, "--quality").choices) == set(QUALITIES) | set(SLICE_QUALITIES)
@@ -104,7 +104,7 @@ def test_shader_dev_lists_the_commands_that_take_glsl_dir():
 
 
 def test_readme_scenes_comment_lists_the_bundled_scenes():
-    from ssao.scene import bundled_scenes
+    from ssao.scene.scene import bundled_scenes
 
     readme = (ROOT / "README.md").read_text()
     comment = re.search(r"^ssao scenes +# (.*)$", readme, flags=re.M).group(1)

@@ -1,4 +1,4 @@
-"""Tests for ssao.images (OpenImageIO-based image I/O); no GL needed."""
+"""Tests for ssao.images.io (OpenImageIO-based image I/O); no GL needed."""
 
 import os
 import stat
@@ -7,7 +7,7 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-from ssao import images
+from ssao.images import io as images
 from ssao.errors import UserError
 
 
@@ -323,7 +323,7 @@ def test_write_images_is_all_or_nothing(tmp_path):
     import numpy as np
     import pytest
 
-    from ssao import images
+    from ssao.images import io as images
     from ssao.errors import UserError
 
     first = tmp_path / "a.png"

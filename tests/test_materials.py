@@ -12,10 +12,10 @@ import pytest
 
 from gltf_doc import Doc
 from ssao.errors import UserError
-from ssao.gltf import limits
-from ssao.pipeline import scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+from ssao.scene.gltf import limits
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 
 W, H = 64, 48
 YFOV = 0.8
@@ -185,8 +185,8 @@ def test_texture_transform_and_texcoord_set(renderer, tmp_path):
 
 def test_texture_transform_matrix_is_the_extensions_glsl():
     """The extension's GLSL builds T * R * S from columns; transcribed literally here."""
-    from ssao.gltf.ext.texture_transform import apply, parse
-    from ssao.gltf.validation import Checker
+    from ssao.scene.gltf.ext.texture_transform import apply, parse
+    from ssao.scene.gltf.validation import Checker
     from pathlib import Path
 
     off, rot, sc = (0.25, -0.5), 0.7, (2.0, 0.5)
@@ -232,7 +232,7 @@ def test_obj_mtl_kd_and_map_kd(renderer, tmp_path):
         "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl tex\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\nusemtl kd\nf 5 6 7\n")
     scene = load_scene(tmp_path / "s.obj")
     assert sorted(m.name for m in scene.materials) == ["kd", "tex"]
-    from ssao.camera import Camera
+    from ssao.scene.camera import Camera
 
     f = renderer.render(scene, Camera(pose=np.eye(4), yfov=YFOV), RenderSettings(width=W, height=H),
                         technique="none")

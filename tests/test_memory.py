@@ -1,6 +1,6 @@
 """Steady memory: many renders in one process hold RSS growth under 5%.
 
-The renders go through ssao.pipeline.Renderer (the Python API) in a fresh subprocess, so
+The renders go through ssao.render.pipeline.Renderer (the Python API) in a fresh subprocess, so
 the numbers are the renderer's own and not the test session's.  Each render loads its
 scene anew (new vertex buffers; the old ones must be released), and the loop cycles
 through two scenes, two sizes (render targets are re-made) and settings that need other
@@ -48,9 +48,9 @@ def measure(renders: int) -> dict:
     """Run the render loop; returns RSS after warm-up and at the end (bytes)."""
     import gc
 
-    from ssao.pipeline import Renderer, scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.render.pipeline import Renderer, scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     cycle = len(VARIANTS) * len(SIZES) * len(SCENES)
     warmup = 2 * cycle

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from ssao.pipeline import scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 
 W, H = 200, 150
 
@@ -130,7 +130,7 @@ def test_debug_views(tmp_path, view, renderer):
     the same as the Python API's frame: edges the MSAA mask (1 on silhouettes, 0 else), depth
     and depth2 the linear depth / the farthest surface, normals n*0.5+0.5 (background 0),
     ao-raw the AO before blur, ao the final AO, color Scene3D's colour."""
-    from ssao.images import read_image
+    from ssao.images.io import read_image
 
     out = tmp_path / f"{view}.exr"
     extra = ["--depth-layers", "2"] if view == "depth2" else []

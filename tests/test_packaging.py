@@ -20,7 +20,7 @@ def test_wheel_contains_shaders_scenes_presets(tmp_path):
         assert f"ssao/glsl/{shader.as_posix()}" in names, shader
     for scene in ("nave", "room", "spheres", "thin"):
         assert f"ssao/scenes/{scene}.glb" in names
-    assert "ssao/presets/8x8.toml" in names and "ssao/cli/main.py" in names
-    assert "ssao/views.toml" in names and "ssao/tune_space.toml" in names  # views and the tune table
+    assert "ssao/render/presets/8x8.toml" in names and "ssao/cli/main.py" in names
+    assert "ssao/evaluation/views.toml" in names and "ssao/evaluation/tune_space.toml" in names  # views and the tune table
     entry = next(n for n in names if n.endswith("entry_points.txt"))
     assert "ssao = ssao.cli.main:main" in zipfile.ZipFile(wheel).read(entry).decode()

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssao import images
+from ssao.images import io as images
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLE = REPO / "examples" / "regression_project"
@@ -45,7 +45,7 @@ def paint(path: Path, value=0.0):
 
 def test_the_plugin_is_registered_for_every_pytest_run():
     eps = importlib.metadata.entry_points(group="pytest11")
-    assert any(e.name == "ssao" and e.value == "ssao.pytest_plugin" for e in eps)
+    assert any(e.name == "ssao" and e.value == "ssao.apps.pytest_plugin" for e in eps)
 
 
 def test_the_example_project_passes_as_shipped(project):
@@ -57,7 +57,7 @@ def test_the_example_project_passes_as_shipped(project):
 
 def _mode_here(renderer, references: Path) -> str:
     """The mode the references' renderer.json gives this renderer."""
-    from ssao import regression
+    from ssao.images import regression
 
     same = regression.same_renderer(regression.read_json(references / "renderer.json"),
                                     regression.renderer_identity(renderer.ctx))

@@ -11,7 +11,7 @@ from conftest import run_cli
 
 
 def test_progress_off_a_terminal_says_each_tenth_with_an_eta_then_a_last_line(monkeypatch):
-    from ssao import progress
+    from ssao.evaluation import progress
 
     monkeypatch.setattr(progress, "QUIET_FOR_S", 0.0)
     out = io.StringIO()
@@ -31,7 +31,7 @@ def test_progress_off_a_terminal_says_each_tenth_with_an_eta_then_a_last_line(mo
 
 
 def test_short_work_off_a_terminal_says_only_its_last_line():
-    from ssao.progress import Progress
+    from ssao.evaluation.progress import Progress
 
     out = io.StringIO()
     with Progress(10, "work", stream=out, tty=False) as bar:
@@ -41,7 +41,7 @@ def test_short_work_off_a_terminal_says_only_its_last_line():
 
 
 def test_progress_on_a_terminal_is_a_tqdm_bar_with_an_eta():
-    from ssao.progress import Progress
+    from ssao.evaluation.progress import Progress
 
     out = io.StringIO()
     bar = Progress(4, "candidates rendered", unit="candidates", stream=out, tty=True)
@@ -55,14 +55,14 @@ def test_progress_on_a_terminal_is_a_tqdm_bar_with_an_eta():
 
 
 def test_duration_and_count_are_rough():
-    from ssao.progress import count, duration
+    from ssao.evaluation.progress import count, duration
 
     assert [duration(s) for s in (0.2, 40, 200, 5400, 9000)] == ["1 s", "40 s", "3 min", "1.5 h", "2.5 h"]
     assert [count(n) for n in (950, 12_300, 4_100_000, 1_966_080_000)] == ["950", "12.3 k", "4.1 M", "1.97 G"]
 
 
 def test_truth_plan_says_what_the_cache_has_and_estimates_the_rest(tmp_path, monkeypatch):
-    from ssao import refcache
+    from ssao.evaluation import refcache
 
     monkeypatch.setenv("SSAO_CACHE_DIR", str(tmp_path))
     line = refcache.plan_text(9, 2, 640, 480, spp=1024, breakdown=True)
@@ -70,7 +70,7 @@ def test_truth_plan_says_what_the_cache_has_and_estimates_the_rest(tmp_path, mon
     rays = 2 * 640 * 480 * 1024
     rate, measured = refcache.trace_rate(True)
     assert not measured and f"rays/s (typical for {os.cpu_count()} cores)" in line
-    from ssao.progress import duration
+    from ssao.evaluation.progress import duration
 
     assert f"at most about {duration(rays / rate)} at" in line
     assert refcache.plan_text(9, 0, 640, 480, spp=1024, breakdown=True).endswith(
@@ -104,7 +104,7 @@ def test_reference_says_up_front_and_a_rerun_says_it_read_the_cache(tmp_path):
 def test_compare_and_tune_say_their_size_up_front(tmp_path):
     pytest.importorskip("embreex")
     pytest.importorskip("matplotlib")
-    from ssao.compare import CANDIDATES
+    from ssao.evaluation.compare import CANDIDATES
 
     env = {"SSAO_CACHE_DIR": str(tmp_path / "cache")}
     common = ("room", "spheres", "--size", "48x36", "--spp", "2")
@@ -126,7 +126,7 @@ def test_compare_and_tune_say_their_size_up_front(tmp_path):
 
 
 def test_models_fetch_says_what_it_will_download(tmp_path, monkeypatch):
-    from ssao import models
+    from ssao.evaluation import models
 
     monkeypatch.setenv("SSAO_MODELS_DIR", str(tmp_path))
     line = models.fetch_plan(list(models.MODELS))
@@ -137,7 +137,7 @@ def test_models_fetch_says_what_it_will_download(tmp_path, monkeypatch):
 
 
 def test_models_fetch_of_fetched_models_says_so(tmp_path, monkeypatch):
-    from ssao import models
+    from ssao.evaluation import models
 
     monkeypatch.setenv("SSAO_MODELS_DIR", str(tmp_path))
     monkeypatch.setattr(models, "is_fetched", lambda name: True)

@@ -1,4 +1,4 @@
-"""The ray-traced ground truth (ssao.reference): analytic cases within the stated noise,
+"""The ray-traced ground truth (ssao.evaluation.reference): analytic cases within the stated noise,
 depth agreement with the GL renderer, determinism, and the `ssao reference` command."""
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ pytest.importorskip("embreex")
 from conftest import plane_scene, run_cli  # noqa: E402
 
 from ssao import reference  # noqa: E402
-from ssao.camera import Camera, fit_clip_planes, look_at  # noqa: E402
-from ssao.scene import Scene  # noqa: E402
+from ssao.scene.camera import Camera, fit_clip_planes, look_at  # noqa: E402
+from ssao.scene.scene import Scene  # noqa: E402
 
 
 def quad(corners):
@@ -161,9 +161,9 @@ def _ambiguous(scene, cam, w, h, tol=1e-3, eps=1.0 / 128):
 
 @pytest.mark.parametrize("name,ortho", [("room", False), ("spheres", False), ("thin", True)])
 def test_depth_matches_gl_pixel_for_pixel(renderer, name, ortho):
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     w, h = 160, 120
     scene = load_scene(name)
@@ -187,8 +187,8 @@ def test_depth_matches_gl_pixel_for_pixel(renderer, name, ortho):
 
 
 def test_reference_for_uses_the_renderer_radius():
-    from ssao.constants import ao_radius
-    from ssao.settings import RenderSettings
+    from ssao.render.constants import ao_radius
+    from ssao.render.settings import RenderSettings
 
     scene = plane_scene()
     cam = with_clip(scene, scene.camera)
@@ -271,7 +271,7 @@ def test_bad_arguments():
 
 
 def test_cli_writes_ao_and_depth(tmp_path):
-    from ssao.images import read_image
+    from ssao.images.io import read_image
 
     out = tmp_path / "gt.exr"
     p = run_cli("reference", "spheres", "-o", out, "--size", "64x48", "--spp", "4")
@@ -315,7 +315,7 @@ def test_cli_bad_input_exits_2_without_output(tmp_path, args, msg):
 def textured_scene(*parts, camera=None) -> Scene:
     """A scene with materials from (corners (4,3), uv (4,2), Material) quads, each two
     counter-clockwise triangles."""
-    from ssao.materials import Look
+    from ssao.scene.materials import Look
 
     meshes, looks, mats = [], [], []
     for i, (corners, uv, material) in enumerate(parts):
@@ -329,7 +329,7 @@ def textured_scene(*parts, camera=None) -> Scene:
 
 def stripes(alpha=(255, 0), **sampler):
     """A 2x1 texture whose texels have these alphas, nearest-filtered unless told."""
-    from ssao.materials import NEAREST, Sampler, Texture
+    from ssao.scene.materials import NEAREST, Sampler, Texture
 
     rgba = np.full((1, len(alpha), 4), 200, np.uint8)
     rgba[0, :, 3] = alpha
@@ -337,7 +337,7 @@ def stripes(alpha=(255, 0), **sampler):
 
 
 def masked(texture=None, sampler=None, mode="MASK", cutoff=0.5, double_sided=True, color=(1.0, 1.0, 1.0, 1.0)):
-    from ssao.materials import Material, Sampler
+    from ssao.scene.materials import Material, Sampler
 
     return Material("m", tuple(color), texture, sampler or Sampler(), mode, cutoff, double_sided)
 
@@ -359,8 +359,8 @@ def floor_and_grille(grille_material, c=1.0, half=20.0, period=8.0):
 
 
 def test_depth_through_a_cutout_hole_is_the_floor_and_the_gl_depth(renderer):
-    from ssao.compare import depth_agreement
-    from ssao.settings import RenderSettings
+    from ssao.evaluation.compare import depth_agreement
+    from ssao.render.settings import RenderSettings
 
     w, h = 96, 72
     scene = floor_and_grille(masked(*stripes()))
@@ -422,8 +422,8 @@ def test_cutout_edges_follow_the_gl_sampler(renderer, wrap, mag):
     """u runs -0.5..1.5 across a quad in front of a wall; alpha ramps across a 3x1 texture
     (0, 90, 255), cut at 0.3: where the cut-out's edges fall depends on the wrap mode and on
     nearest or bilinear magnification, and the truth puts them where GL does."""
-    from ssao.compare import depth_agreement
-    from ssao.settings import RenderSettings
+    from ssao.evaluation.compare import depth_agreement
+    from ssao.render.settings import RenderSettings
 
     w, h = 96, 48
     tex, smp = stripes((0, 90, 255), mag_filter=mag, wrap_s=wrap, wrap_t=wrap)
@@ -456,7 +456,7 @@ def test_culled_back_faces_are_seen_through_only_when_culling(renderer):
     """A single-sided ceiling whose front faces up: from below, the camera and the floor's
     rays meet its back. With cull_back_faces (as `ssao render --cull-back-faces`) it is not
     there for either; without, it is solid."""
-    from ssao.settings import RenderSettings
+    from ssao.render.settings import RenderSettings
 
     half = 20.0
     floor = ([[-half, 0, -half], [-half, 0, half], [half, 0, half], [half, 0, -half]], np.zeros((4, 2)),
@@ -491,7 +491,7 @@ def test_too_many_layers_warn(monkeypatch, capsys):
 
 
 def test_cutout_scenes_get_their_own_cache_key():
-    from ssao import refcache
+    from ssao.evaluation import refcache
 
     cut = floor_and_grille(masked(*stripes()))
     cam = with_clip(cut, Camera(pose=look_at((0.0, 5.0, 0.0), (0.0, 0.0, 0.0), up=(0, 0, -1))))

@@ -7,7 +7,7 @@ PNG: it is what the AO engines produce, without the diffuse shading that would h
 of occlusion in dark or textured areas. The fresh render is quantized exactly like the stored
 reference before comparing.
 
-Every case compares pixels on every renderer (ssao.regression):
+Every case compares pixels on every renderer (ssao.images.regression):
 * on the renderer in reference_images/renderer.json, exactly: no pixel two levels off, at most
   0.02 % of the pixels one level off;
 * elsewhere, with the tolerance the case's measured cross-renderer spread needs
@@ -30,9 +30,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssao import images, pytest_plugin, regression
-from ssao.imagediff import Verdict
-from ssao.regression import LSB, Tolerance, quantize  # noqa: F401  (quantize: shared with the harness)
+from ssao.images import io as images, regression
+
+from ssao.apps import pytest_plugin
+from ssao.images.imagediff import Verdict
+from ssao.images.regression import LSB, Tolerance, quantize  # noqa: F401  (quantize: shared with the harness)
 
 REPO = Path(__file__).resolve().parents[1]
 # SSAO_REFERENCE_DIR: compare with another folder of references (the report tests tamper with copies)
@@ -104,7 +106,7 @@ def case_settings(case: Case, **extra):
     resolution (`blur_res = "ao"`, ssao's half-res path) instead of the whitepaper's full-res
     blur; the slice engines keep their own contrast and level. The default cases: ssao's
     defaults, as pinned above."""
-    from ssao.settings import SLICE_TECHNIQUES, RenderSettings, load_preset
+    from ssao.render.settings import SLICE_TECHNIQUES, RenderSettings, load_preset
 
     if case.technique in DEFAULTS:
         s = RenderSettings(width=WIDTH, height=HEIGHT)
@@ -125,8 +127,8 @@ _SCENES: dict = {}
 def case_scene_camera(name: str):
     """The bundled scene and its default camera (with clip planes), loaded once."""
     if name not in _SCENES:
-        from ssao.pipeline import scene_camera
-        from ssao.scene import load_scene
+        from ssao.render.pipeline import scene_camera
+        from ssao.scene.scene import load_scene
 
         _SCENES[name] = scene_camera(load_scene(name))
     return _SCENES[name]
@@ -186,7 +188,7 @@ def judgement_for(case: Case, now: dict) -> regression.Judgement:
 
 def missing_feature(renderer, case: Case) -> str | None:
     """Why this renderer cannot render a case (None when it can)."""
-    from ssao.settings import MSAA_MODES
+    from ssao.render.settings import MSAA_MODES
 
     need = MSAA_MODES[case.msaa]
     have = renderer.supported_samples()
@@ -314,7 +316,7 @@ def test_pinned_defaults_are_the_defaults():
     DEFAULT_PINNED equals ssao render's defaults, and ACCURATE_PINNED the bundled accurate
     preset. When a default changes on purpose, update the pinned values, run `make
     references` and give the reason in the commit."""
-    from ssao.settings import FLAT_NAMES, RenderSettings, apply_flat, flat_value, load_preset
+    from ssao.render.settings import FLAT_NAMES, RenderSettings, apply_flat, flat_value, load_preset
 
     base = RenderSettings(width=WIDTH, height=HEIGHT)
     for name, pinned, want in (("default", DEFAULT_PINNED, base),

@@ -17,7 +17,7 @@ import pytest
 
 from browser import show
 from conftest import run_cli
-from ssao import images, report
+from ssao.images import io as images, report
 
 REPO = Path(__file__).resolve().parents[1]
 

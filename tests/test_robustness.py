@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssao.gltf import limits, read_gltf
-from ssao.gltf.meshes import to_triangles
+from ssao.scene.gltf import limits, read_gltf
+from ssao.scene.gltf.meshes import to_triangles
 from ssao.errors import DriverError, UserError
-from ssao.gltf_writer import Mesh, Node, write_gltf
-from ssao.scene import load_scene
+from ssao.scene.gltf_writer import Mesh, Node, write_gltf
+from ssao.scene.scene import load_scene
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "fuzz_corpus"
@@ -567,12 +567,12 @@ TECHNIQUE_PARAMETERS = [  # technique, flag, bad value, message fragment
 
 
 def _refused_before_gl(cli, monkeypatch, tmp_path, args, fragment):
-    import ssao.context
+    import ssao.render.context
 
     def no_gl(*a, **k):
         raise AssertionError("GL context created before the parameters were checked")
 
-    monkeypatch.setattr(ssao.context, "create_context", no_gl)
+    monkeypatch.setattr(ssao.render.context, "create_context", no_gl)
     rc, out, err = cli("render", "spheres", "-o", tmp_path / "x.png", *args)
     line = one_error_line(err)
     assert rc == 2 and fragment in line, line
@@ -614,9 +614,9 @@ def test_hostile_presets(cli, tmp_path, text, fragment):
 def test_size_beyond_max_texture_size(renderer):
     from dataclasses import replace
 
-    from ssao import pipeline
-    from ssao.scene import from_arrays
-    from ssao.settings import RenderSettings
+    from ssao.render import pipeline
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import RenderSettings
 
     scene = from_arrays(BOX_V, BOX_F)
     mts = renderer.max_texture_size
@@ -639,9 +639,9 @@ def test_size_beyond_max_texture_size(renderer):
 def test_size_beyond_memory_budget(renderer, monkeypatch):
     from dataclasses import replace
 
-    from ssao import pipeline
-    from ssao.scene import from_arrays
-    from ssao.settings import RenderSettings
+    from ssao.render import pipeline
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import RenderSettings
 
     monkeypatch.setattr(pipeline, "MEMORY_BUDGET_BYTES", 1 << 20)
     need = pipeline.estimate_bytes(1000, 1000, 1)
@@ -661,8 +661,8 @@ def test_size_beyond_memory_budget(renderer, monkeypatch):
 
 
 def test_unsupported_msaa(renderer):
-    from ssao.scene import from_arrays
-    from ssao.settings import MSAA_MODES, RenderSettings
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import MSAA_MODES, RenderSettings
 
     mode = next((m for m, n in MSAA_MODES.items() if n not in renderer.supported_samples()), None)
     if mode is None:
@@ -675,9 +675,9 @@ def test_unsupported_msaa(renderer):
 def test_degenerate_triangles_do_not_break_normals_or_ao(renderer, tmp_path):
     """Zero-area triangles (dropped by the loader; drawn as given through from_arrays) change
     nothing: the frames are bit-identical to the clean scene's, and finite."""
-    from ssao.camera import look_at as cam_look_at, Camera
-    from ssao.scene import from_arrays
-    from ssao.settings import RenderSettings
+    from ssao.scene.camera import look_at as cam_look_at, Camera
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import RenderSettings
 
     floor_v = np.array([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], dtype=np.float32)
     v = np.concatenate([BOX_V - np.float32([0.5, 0, 0.5]), floor_v])
@@ -688,7 +688,7 @@ def test_degenerate_triangles_do_not_break_normals_or_ao(renderer, tmp_path):
                                  [n + 3, n + 3, 5]]])
     cam = Camera(pose=cam_look_at((2.5, 2.0, 3.0), (0.0, 0.4, 0.0)))
     settings = RenderSettings(width=96, height=72)
-    from ssao.pipeline import scene_camera
+    from ssao.render.pipeline import scene_camera
 
     frames = []
     for scene in (from_arrays(v, f), from_arrays(junk_v, junk_f)):
@@ -715,7 +715,7 @@ def leftovers(folder: Path) -> list[str]:
 @pytest.fixture(scope="module")
 def msaa_unsupported(renderer):
     """An MSAA mode this driver cannot do (8q on llvmpipe, whose maximum is 4)."""
-    from ssao.settings import MSAA_MODES
+    from ssao.render.settings import MSAA_MODES
 
     mode = next((m for m, n in MSAA_MODES.items() if n not in renderer.supported_samples()), None)
     if mode is None:
@@ -755,7 +755,7 @@ def test_output_equal_to_input_is_refused(cli, tmp_path):
     assert rc == 2 and "would overwrite input" in one_error_line(err)
     assert scene.read_bytes() == (CORPUS / "cube.glb").read_bytes()
     # diff: the diff image may not be one of the images compared
-    from ssao.images import write_image
+    from ssao.images.io import write_image
 
     a, b = tmp_path / "a.png", tmp_path / "b.png"
     write_image(a, np.zeros((4, 4, 3), np.float32))
@@ -767,7 +767,7 @@ def test_output_equal_to_input_is_refused(cli, tmp_path):
 
 
 def test_write_failure_midway_keeps_the_old_file(tmp_path, monkeypatch):
-    from ssao import images
+    from ssao.images import io as images
 
     out = tmp_path / "out.png"
     out.write_bytes(b"previous image")
@@ -826,7 +826,7 @@ def test_signal_mid_render_leaves_no_partial_file(tmp_path, sig):
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:  # finished first: then the file is whole
-        from ssao.images import read_image
+        from ssao.images.io import read_image
 
         assert read_image(out).shape == (1200, 1600, 3)
     else:
@@ -865,7 +865,7 @@ def test_bad_input_is_one_error_line(tmp_path, args, code, fragment):
 
 
 def test_unsupported_msaa_on_the_command_line(tmp_path, msaa_unsupported):
-    from ssao.settings import MSAA_MODES
+    from ssao.render.settings import MSAA_MODES
 
     r = run_ssao("render", "spheres", "-o", "x.png", "--size", "32x24", "--msaa", msaa_unsupported, cwd=tmp_path)
     line = one_error_line(r.stderr)
@@ -884,7 +884,7 @@ def test_optional_commands_refuse_a_missing_scene(cli, tmp_path, command):
 
 
 def test_internal_error_exits_1_and_debug_shows_the_traceback(cli, tmp_path, monkeypatch):
-    from ssao import pipeline
+    from ssao.render import pipeline
 
     def boom(*a, **k):
         raise RuntimeError("simulated bug\nsecond line")
@@ -925,7 +925,7 @@ def no_gl_driver(monkeypatch):
     ("osmesa", ("libosmesa6",)),
 ])
 def test_missing_gl_driver_names_the_package(no_gl_driver, cli, tmp_path, backend, packages):
-    from ssao.context import create_context
+    from ssao.render.context import create_context
 
     with pytest.raises(DriverError) as info:
         create_context(backend)

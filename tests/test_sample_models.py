@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssao import imagediff, images
+from ssao.images import imagediff, io as images
 
 HERE = Path(__file__).resolve().parent
 SHADING = HERE / "fixtures" / "shading"
@@ -35,7 +35,7 @@ FAIL, FAILPERCENT, HARDFAIL = 1.5 / 255, 0.05, 0.1
 
 
 def _renderer_now(renderer) -> dict:
-    from ssao.context import capabilities
+    from ssao.render.context import capabilities
 
     caps = capabilities(renderer.ctx)
     return {"GL_RENDERER": caps["renderer"], "GL_VERSION": caps["gl_version"]}
@@ -164,8 +164,8 @@ def test_every_dome_is_lit_from_the_lights_side(cli, tmp_path, model):
     read right, under every UV rotation and on mirrored UVs, puts the brighter side of each
     dome to the right and at the top: a flipped green channel, a lost bitangent sign or a
     tangent along the wrong axis turns some dome's light around."""
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene
 
     size = (960, 720)
     out = tmp_path / "domes.png"

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from ssao.gltf_writer import (Mesh, Node, OrthographicCamera, PerspectiveCamera, Primitive,
+from ssao.scene.gltf_writer import (Mesh, Node, OrthographicCamera, PerspectiveCamera, Primitive,
                               look_at, write_gltf)
 
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
@@ -319,13 +319,13 @@ GLTF_FILES = sorted(SCENES_DIR.glob("*.glb")) + sorted(
 @pytest.mark.parametrize("path", GLTF_FILES, ids=lambda p: p.name)
 def test_gltf_reader_gives_the_scene_trimesh_gives(path):
     from conftest import assert_gltf_reads_as_trimesh_reads_it
-    from ssao.scene import load_scene
+    from ssao.scene.scene import load_scene
 
     assert_gltf_reads_as_trimesh_reads_it(path, load_scene(path).meshes)
 
 
 def test_loading_a_gltf_scene_imports_no_trimesh():
-    code = ("import sys; from ssao.scene import load_scene; load_scene('nave'); "
+    code = ("import sys; from ssao.scene.scene import load_scene; load_scene('nave'); "
             "print(sorted(m for m in ('trimesh', 'scipy') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
@@ -334,7 +334,7 @@ def test_loading_a_gltf_scene_imports_no_trimesh():
 def test_quaternion_matrix_is_trimeshs_to_the_bit():
     from trimesh import transformations as tf
 
-    from ssao.gltf.nodes import quaternion_matrix as _quaternion_matrix
+    from ssao.scene.gltf.nodes import quaternion_matrix as _quaternion_matrix
 
     rng = np.random.default_rng(5)
     qs = [rng.normal(size=4) * 10.0 ** rng.uniform(-8, 8) for _ in range(2000)]

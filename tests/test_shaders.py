@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssao.shaders import ProgramSpec, ShaderSourceError, Source, default_glsl_dir, map_errors, preprocess
+from ssao.render.shaders import ProgramSpec, ShaderSourceError, Source, default_glsl_dir, map_errors, preprocess
 
 FIX = Path(__file__).parent / "fixtures" / "glsl_pre"
 
@@ -134,7 +134,7 @@ def glsl_copy(tmp_path):
 @pytest.fixture
 def live(renderer, glsl_copy):
     """A second Renderer on the shared context, reading shaders from the copy."""
-    from ssao.pipeline import Renderer
+    from ssao.render.pipeline import Renderer
 
     r = Renderer(ctx=renderer.ctx, glsl_dir=glsl_copy)
     yield r
@@ -143,9 +143,9 @@ def live(renderer, glsl_copy):
 
 @pytest.fixture(scope="module")
 def room():
-    from ssao.pipeline import scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     scene, cam = scene_camera(load_scene("room"))
     return scene, cam, RenderSettings(width=160, height=120)

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from gltf_doc import Doc
-from ssao.pipeline import scene_camera
-from ssao.scene import load_scene
-from ssao.settings import RenderSettings
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import load_scene
+from ssao.render.settings import RenderSettings
 from test_materials import LIGHT, SHADE_FRONT, YFOV, pixel, quad
 
 SPHERE_Z, SPHERE_R = -5.0, 1.2
@@ -234,7 +234,7 @@ def test_unlit_material_shows_its_base_colour(renderer, tmp_path):
 # --- tangents ------------------------------------------------------------------------------
 
 def test_mikktspace_quad_and_mirrored_quad():
-    from ssao.tangents import mikktspace
+    from ssao.scene.tangents import mikktspace
 
     pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0], [3, -1, 0], [3, 1, 0]], np.float32)
     nrm = np.tile([0.0, 0.0, 1.0], (6, 1)).astype(np.float32)
@@ -253,8 +253,8 @@ def test_mikktspace_quad_and_mirrored_quad():
 
 def _file_tangents(path):
     """(positions, normals, uvs, triangles, TANGENT) of each primitive of a Blender export."""
-    from ssao.gltf.reader import Reader
-    from ssao.gltf.validation import Checker, parse_json, read_file, split_glb
+    from ssao.scene.gltf.reader import Reader
+    from ssao.scene.gltf.validation import Checker, parse_json, read_file, split_glb
 
     ck = Checker(path)
     raw, binary = split_glb(ck, read_file(ck, path))
@@ -276,7 +276,7 @@ def test_mikktspace_matches_blenders_exported_tangents(name):
     sees other triangles than the exported ones, and differs by up to 51 degrees.)"""
     from pathlib import Path
 
-    from ssao.tangents import mikktspace
+    from ssao.scene.tangents import mikktspace
 
     path = Path(__file__).parent / "fixtures" / "shading" / name
     for pos, nrm, uv, idx, theirs in _file_tangents(path):
@@ -337,7 +337,7 @@ def test_baked_ao_flags_and_the_screen_space_ao_out(tmp_path):
     """The composite is the colour x the baked AO x the screen-space AO; --ao-out is the
     screen-space AO alone, the same with --no-baked-ao; --baked-ao-out the texture's part."""
     from conftest import run_cli
-    from ssao import images
+    from ssao.images import io as images
 
     path = occluded_quad(tmp_path)
     common = ("--size", "64x48", "--msaa", "4")

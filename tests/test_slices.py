@@ -13,12 +13,12 @@ from conftest import plane_scene, run_cli
 from test_ao import _world_positions
 from slices_reference import bitmask as bitmask_ref
 from slices_reference import gtao as gtao_ref
-from ssao import constants
-from ssao.camera import Camera, look_at
+from ssao.render import constants
+from ssao.scene.camera import Camera, look_at
 from ssao.errors import UserError
-from ssao.pipeline import scene_camera
-from ssao.scene import from_arrays, load_scene
-from ssao.settings import DEFAULT_SLICE_CONTRAST, DEFAULT_SLICE_QUALITY, SLICE_QUALITIES, RenderSettings
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import from_arrays, load_scene
+from ssao.render.settings import DEFAULT_SLICE_CONTRAST, DEFAULT_SLICE_QUALITY, SLICE_QUALITIES, RenderSettings
 
 ENGINES = ("gtao", "bitmask")
 SMALL = RenderSettings(width=160, height=120)
@@ -117,7 +117,7 @@ def pole_scene():
 
 def test_thin_pole_near_a_wall_darker_with_gtao_than_bitmask_and_bitmask_nearer_the_truth(renderer):
     pytest.importorskip("embreex")
-    from ssao.reference import reference_for
+    from ssao.evaluation.reference import reference_for
 
     scene = pole_scene()
     _, cam = scene_camera(scene, scene.camera)
@@ -288,7 +288,7 @@ def test_quality_names_levels_and_explicit_overrides():
 
 def test_thickness_default_is_a_fraction_of_the_radius():
     s = RenderSettings().with_overrides(technique="bitmask")
-    from ssao.settings import THICKNESS_FRACTION
+    from ssao.render.settings import THICKNESS_FRACTION
 
     assert constants.bitmask_thickness(s.gtao, 2.0) == pytest.approx(2.0 * THICKNESS_FRACTION)
     assert constants.bitmask_thickness(s.with_overrides(thickness_fraction=0.05).gtao, 2.0) == pytest.approx(0.1)
@@ -318,7 +318,7 @@ def test_cli_bad_input_is_one_error_line(tmp_path, args, msg):
 def test_cli_render_writes_bent_normals(tmp_path, renderer):
     """--bent-normal-out writes the frame's bent normals (raw in EXR, n*0.5+0.5 in PNG): the
     Python API's for the same settings, not the plain normals, which they leave where occluded."""
-    from ssao.images import read_image
+    from ssao.images.io import read_image
 
     out, bent, png = tmp_path / "x.png", tmp_path / "bent.exr", tmp_path / "bent.png"
     for path in (bent, png):
@@ -350,8 +350,8 @@ def test_dual_layer_hook_takes_the_backs_from_a_second_depth_layer(renderer):
     infinitely deep, as gtao) and the thickness where there is none (0: the plain bitmask)."""
     import moderngl
 
-    from ssao.bench import KernelPair
-    from ssao.passes.common import draw_fullscreen, fullscreen_spec
+    from ssao.apps.bench import KernelPair
+    from ssao.render.passes.common import draw_fullscreen, fullscreen_spec
 
     scene, cam = scene_camera(load_scene("room"))
     # No guard band: the hook's pass runs on the frame's own buffers alone.

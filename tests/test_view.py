@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from conftest import require_fetched, run_cli
-from ssao import images
-from ssao.settings import DEBUG_VIEWS, FLAT_NAMES, TECHNIQUES, RenderSettings, apply_flat, load_preset, preset_text
+from ssao.images import io as images
+from ssao.render.settings import DEBUG_VIEWS, FLAT_NAMES, TECHNIQUES, RenderSettings, apply_flat, load_preset, preset_text
 
 SIZE = ("--size", "160x120")
 
@@ -35,7 +35,7 @@ def _view_parser():
 
 # --- no display needed ------------------------------------------------------------------------
 def test_panel_has_the_whitepapers_controls_built_from_the_flags():
-    from ssao.view_panel import panel_controls, setting_value
+    from ssao.apps.view_panel import panel_controls, setting_value
 
     parser = _view_parser()
     controls = {c.name: c for c in panel_controls(parser)}
@@ -63,7 +63,7 @@ def test_a_dragged_slider_gives_the_float32_it_shows_not_its_float64_dust():
     with Ctrl+S should say 0.498 (the same float32 on the GPU)."""
     from types import SimpleNamespace
 
-    from ssao.view_panel import draw_controls, panel_controls
+    from ssao.apps.view_panel import draw_controls, panel_controls
 
     dust = float(np.float32(0.498))
     assert dust != 0.498
@@ -93,7 +93,7 @@ def test_a_dragged_slider_gives_the_float32_it_shows_not_its_float64_dust():
 def test_slider_ranges_are_valid_settings_around_the_defaults(technique, blur_mode):
     """Under every technique and blur mode, as the panel shows them: each slider's default
     lies on it, both its ends and every quality choice are valid settings."""
-    from ssao.view_panel import for_settings, panel_controls, setting_value
+    from ssao.apps.view_panel import for_settings, panel_controls, setting_value
 
     default = RenderSettings().with_overrides(technique=technique, blur_mode=blur_mode)
     for c in map(lambda c: for_settings(c, default), panel_controls(_view_parser())):
@@ -110,8 +110,8 @@ def test_slider_ranges_are_valid_settings_around_the_defaults(technique, blur_mo
 
 
 def test_the_panel_offers_each_engine_its_own_quality_levels_and_directions():
-    from ssao.settings import MAX_SLICES, QUALITIES, SLICE_QUALITIES
-    from ssao.view_panel import for_settings, panel_controls, technique_fits
+    from ssao.render.settings import MAX_SLICES, QUALITIES, SLICE_QUALITIES
+    from ssao.apps.view_panel import for_settings, panel_controls, technique_fits
 
     controls = {c.name: c for c in panel_controls(_view_parser())}
     bitmask, hbao = RenderSettings(), RenderSettings().with_overrides(technique="hbao")
@@ -129,7 +129,8 @@ def test_the_panel_offers_each_engine_its_own_quality_levels_and_directions():
 
 
 def test_a_new_setting_flag_gets_a_widget_without_code_change(monkeypatch):
-    from ssao import settings, view_panel
+    from ssao.render import settings
+    from ssao.apps import view_panel
 
     parser = _view_parser()
     group = next(g for g in parser._action_groups if g.title == "ambient occlusion")
@@ -150,7 +151,7 @@ def test_switching_technique_in_the_panel_keeps_valid_settings_and_replays_them(
     """The panel's edits on a window-less view: HBAO's 32 directions come down to the
     bitmask's 16 slices when switching (and it says so), and each engine's quality level
     survives a reload of the flags (a preset file changed) in the order it was set."""
-    from ssao.view import ViewApp
+    from ssao.apps.view import ViewApp
 
     parser = _view_parser()
     app = ViewApp(parser.parse_args(["room", *SIZE]), parser)
@@ -170,7 +171,7 @@ def test_switching_technique_in_the_panel_keeps_valid_settings_and_replays_them(
 
 
 def test_settings_of_another_engine_are_greyed_out():
-    from ssao.view_panel import applies
+    from ssao.apps.view_panel import applies
 
     assert applies("angle_bias", "hbao") and not applies("angle_bias", "raymarch")
     assert applies("rays_per_dir", "raymarch") and not applies("rays_per_dir", "hbao")
@@ -208,7 +209,7 @@ def load_preset_text(text, folder):
 def test_camera_controls_print_as_render_flags_that_parse_back():
     from ssao.cli.main import build_parser
     from ssao.cli.options import camera_controls
-    from ssao.view import Controls
+    from ssao.apps.view import Controls
 
     c = Controls().orbited(37, -13).zoomed(3).moved((0.1, -0.2, 0.3), 6).moved((0.2, 0, 0), 6)
     assert c.orbit == (-9.25, -3.25) and c.translate == (0.3, -0.2, 0.3)
@@ -219,8 +220,8 @@ def test_camera_controls_print_as_render_flags_that_parse_back():
 
 
 def test_pan_follows_the_cursor_in_the_camera_plane():
-    from ssao.camera import Camera
-    from ssao.view import pan_delta
+    from ssao.scene.camera import Camera
+    from ssao.apps.view import pan_delta
 
     cam = Camera(pose=np.eye(4))  # at the origin, looking down -Z, 60 degrees
     d = pan_delta(cam, (0, 0, -10), 12, 0, 120)
@@ -230,7 +231,7 @@ def test_pan_follows_the_cursor_in_the_camera_plane():
 
 
 def test_window_layout_fits_the_screen():
-    from ssao.view import MIN_WINDOW_HEIGHT, PANEL_WIDTH, window_layout
+    from ssao.apps.view import MIN_WINDOW_HEIGHT, PANEL_WIDTH, window_layout
 
     assert window_layout((640, 480), (1920, 1080)) == ((640, 480), (640 + PANEL_WIDTH, MIN_WINDOW_HEIGHT))
     shown, window = window_layout((1600, 1200), (1280, 1024))
@@ -241,7 +242,7 @@ def test_window_layout_fits_the_screen():
 
 
 def test_key_step_and_fresh_names(tmp_path):
-    from ssao.view import fresh_path, key_step
+    from ssao.apps.view import fresh_path, key_step
 
     assert key_step(26.0) == 0.5 and key_step(8.9) == 0.2 and key_step(100.0) == 2.0
     (tmp_path / "room-view-1.png").write_text("keep")
@@ -254,7 +255,7 @@ def test_fixing_a_shader_typo_says_so_though_no_program_changed(capsys):
     message says the shaders compile again rather than 'reloaded 0'."""
     from types import SimpleNamespace
 
-    from ssao.view import ViewApp
+    from ssao.apps.view import ViewApp
 
     lib = SimpleNamespace(errors=["glsl/hbao.frag:111: error: oops"], reloaded=[])
     lib.reload = lambda force: lib.errors
@@ -271,8 +272,8 @@ def test_fixing_a_shader_typo_says_so_though_no_program_changed(capsys):
 
 
 def test_model_list_has_bundled_scenes_the_file_and_its_neighbours(tmp_path):
-    from ssao.scene import bundled_scenes
-    from ssao.view_panel import scene_choices
+    from ssao.scene.scene import bundled_scenes
+    from ssao.apps.view_panel import scene_choices
 
     for name in ("a.glb", "b.OBJ", "c.txt", "d.stl"):
         (tmp_path / name).write_text("")
@@ -284,8 +285,8 @@ def test_model_list_has_bundled_scenes_the_file_and_its_neighbours(tmp_path):
 
 
 def test_translate_moves_a_scene_without_camera_in_the_picture():
-    from ssao.pipeline import scene_camera
-    from ssao.scene import from_arrays
+    from ssao.render.pipeline import scene_camera
+    from ssao.scene.scene import from_arrays
 
     pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=np.float32)
     scene = from_arrays(pos, np.array([[0, 1, 2], [0, 1, 3], [0, 2, 3]]))  # no camera in it
@@ -316,7 +317,7 @@ def test_without_a_display_it_exits_2_with_one_line_naming_render_and_watch():
 
 
 def _app(*argv):
-    from ssao.view import ViewApp
+    from ssao.apps.view import ViewApp
 
     parser = _view_parser()
     return ViewApp(parser.parse_args([str(a) for a in argv]), parser)
@@ -325,7 +326,7 @@ def _app(*argv):
 def _render_camera(*argv):
     from ssao.cli.main import build_parser
     from ssao.cli.render_cmd import place_camera, plan
-    from ssao.scene import load_scene
+    from ssao.scene.scene import load_scene
 
     job = plan(build_parser().parse_args(["render", *map(str, argv)]))
     return place_camera(job, load_scene(job.scene_path))[1]
@@ -490,8 +491,8 @@ def test_screenshot_equals_render_with_the_same_flags(xdisplay, tmp_path, flags)
 
 @pytest.mark.needs_system("xvfb", "xdotool")
 def test_screenshot_of_a_named_view_equals_render_of_it(xdisplay, tmp_path):
-    """A view of a real model (ssao/views.toml), whose camera is not the file's."""
-    from ssao import views
+    """A view of a real model (ssao/evaluation/views.toml), whose camera is not the file's."""
+    from ssao.evaluation import views
 
     view = views.get("panda-arm")
     require_fetched(view.model)
@@ -514,8 +515,8 @@ def test_a_view_bigger_than_the_screen_is_shown_scaled_and_saved_at_its_size(sma
 
 @pytest.mark.needs_system("xvfb", "xdotool")
 def test_keys_mouse_and_panel_move_the_camera_and_change_settings(xdisplay, tmp_path):
-    from ssao.scene import load_scene
-    from ssao.view import key_step
+    from ssao.scene.scene import load_scene
+    from ssao.apps.view import key_step
 
     layout = tmp_path / "layout.json"
     v = View(xdisplay, "room", *SIZE, "--screenshot", tmp_path / "shot.png", cwd=tmp_path,
@@ -550,8 +551,8 @@ def test_keys_mouse_and_panel_move_the_camera_and_change_settings(xdisplay, tmp_
 @pytest.mark.needs_system("xvfb", "xdotool")
 def test_a_moving_camera_is_previewed_and_refined_when_it_stops(xdisplay, tmp_path):
     # --preview-fps high enough that every 160x120 frame counts as slow
-    from ssao.scene import load_scene
-    from ssao.view import key_step
+    from ssao.scene.scene import load_scene
+    from ssao.apps.view import key_step
 
     step = key_step(load_scene("room").diagonal)
     ref = _render(tmp_path, "ref.png", "room", *SIZE, f"--translate={3 * step:g},0,0")
@@ -606,7 +607,7 @@ def test_spin_orbits_each_frame_and_preview_fps_0_renders_every_frame_in_full(xd
 
 
 def test_preview_settings_are_smaller_and_cheaper():
-    from ssao.view import preview_settings
+    from ssao.apps.view import preview_settings
 
     s = RenderSettings().with_overrides(size="641x480", msaa="4", blur_radius=7)
     p = preview_settings(s, 0.15, 0.1)

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from ssao.reload import ChangeWatcher, LiveSession, scene_files, watch_loop
-from ssao.shaders import default_glsl_dir
+from ssao.apps.reload import ChangeWatcher, LiveSession, scene_files, watch_loop
+from ssao.render.shaders import default_glsl_dir
 
 
 @pytest.fixture
@@ -76,9 +76,9 @@ def _wait(w, limit=5.0):
 def session_parts(request, renderer, glsl_copy, tmp_path):
     """A live session on the room at 160x120: the default settings, or (indirect parameter)
     those of another technique."""
-    from ssao.pipeline import Renderer, scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.render.pipeline import Renderer, scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     r = Renderer(ctx=renderer.ctx, glsl_dir=glsl_copy)
     scene = load_scene("room")
@@ -146,9 +146,9 @@ def test_typo_keeps_program_and_image_and_the_fix_is_picked_up(session_parts, te
 
 @pytest.mark.parametrize("technique", ["gtao", "bitmask"])
 def test_slice_engine_reloads_after_an_edit_of_their_shared_include(renderer, glsl_copy, tmp_path, technique):
-    from ssao.pipeline import Renderer, scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.render.pipeline import Renderer, scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     scene, output = load_scene("room"), tmp_path / "live.png"
     with Renderer(ctx=renderer.ctx, glsl_dir=glsl_copy) as r:
@@ -233,9 +233,9 @@ def test_watch_command_notices_an_edit_and_exits_cleanly_on_ctrl_c(tmp_path, gls
 
 
 def test_scene_reloads_only_when_a_scene_file_changed(renderer, glsl_copy, tmp_path):
-    from ssao.pipeline import Renderer, scene_camera
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings
+    from ssao.render.pipeline import Renderer, scene_camera
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings
 
     calls = []
     scene_path = tmp_path / "s.glb"

@@ -18,8 +18,8 @@ EEVEE with everything at Blender's defaults but the AO pass switched on: once wi
 default AO distance (`view_layer.eevee.ambient_occlusion_distance`, 10 units) and once
 with the distance set to ssao's R. The AO pass and the Z pass go through the compositor
 into the red and green channels of OUT/VIEW_VARIANT.exr.
-`score` reads the AO pass and compares it with the cached truth (ssao.refcache) over the
-pixels that are surface for the truth and for Blender's Z pass, with ssao.metrics."""
+`score` reads the AO pass and compares it with the cached truth (ssao.evaluation.refcache) over the
+pixels that are surface for the truth and for Blender's Z pass, with ssao.images.metrics."""
 from __future__ import annotations
 
 import json
@@ -33,10 +33,10 @@ VARIANTS = ("default", "R")
 
 
 def prepare(out: Path, names: list[str]) -> None:
-    from ssao.constants import ao_radius
-    from ssao.gltf_writer import Mesh, Node, write_gltf
-    from ssao.settings import RenderSettings
-    from ssao.views import evaluation_set, open_scene
+    from ssao.render.constants import ao_radius
+    from ssao.scene.gltf_writer import Mesh, Node, write_gltf
+    from ssao.render.settings import RenderSettings
+    from ssao.evaluation.views import evaluation_set, open_scene
 
     out.mkdir(parents=True, exist_ok=True)
     settings = RenderSettings(width=SIZE[0], height=SIZE[1])
@@ -126,12 +126,12 @@ def render(out: Path) -> None:
 def score(out: Path, spp: int, json_out: Path | None) -> dict:
     import numpy as np
 
-    from ssao import metrics
-    from ssao.evaluate import noise_ceiling
-    from ssao.images import read_image
-    from ssao.refcache import cached_reference_for
-    from ssao.settings import RenderSettings
-    from ssao.views import open_scene
+    from ssao.images import metrics
+    from ssao.evaluation.evaluate import noise_ceiling
+    from ssao.images.io import read_image
+    from ssao.evaluation.refcache import cached_reference_for
+    from ssao.render.settings import RenderSettings
+    from ssao.evaluation.views import open_scene
 
     settings = RenderSettings(width=SIZE[0], height=SIZE[1])
     rows = {v: {} for v in VARIANTS}

@@ -8,7 +8,7 @@ flat quad whose normal map is that heightfield's normals. The quad is rendered w
 normal buffer as Scene3D writes it (the triangles' own normals: the map is ignored by the
 AO) and with the mapped normals (Renderer.render(mapped_ao_normals=True)), by the default
 bitmask, gtao and HBAO (the whitepaper's), and each AO is scored against the truth over
-the panel's pixels (ssao.metrics: raw MAE and RMSE). The detailed panel rendered by the
+the panel's pixels (ssao.images.metrics: raw MAE and RMSE). The detailed panel rendered by the
 same engine shows what screen-space AO gets when the detail is geometry.
 
     python docs/quality/normal_map_ao.py [-o out/normal-map-ao] [--size 320x240] [--spp 512]
@@ -111,11 +111,11 @@ def main() -> int:
     ap.add_argument("--size", default="320x240")
     ap.add_argument("--spp", type=int, default=512)
     args = ap.parse_args()
-    from ssao import images, metrics
-    from ssao.pipeline import Renderer, scene_camera
-    from ssao.refcache import cached_reference_for
-    from ssao.scene import load_scene
-    from ssao.settings import RenderSettings, apply_flat, load_preset
+    from ssao.images import io as images, metrics
+    from ssao.render.pipeline import Renderer, scene_camera
+    from ssao.evaluation.refcache import cached_reference_for
+    from ssao.scene.scene import load_scene
+    from ssao.render.settings import RenderSettings, apply_flat, load_preset
 
     args.out.mkdir(parents=True, exist_ok=True)
     results, tiles = {}, []

@@ -35,7 +35,7 @@ def main() -> int:
     ap.add_argument("-o", "--out", type=Path, default=ROOT / "out" / "pyrender-look")
     ap.add_argument("--size", default="480x360")
     args = ap.parse_args()
-    from ssao import images
+    from ssao.images import io as images
 
     size = tuple(int(v) for v in args.size.split("x"))
     args.out.mkdir(parents=True, exist_ok=True)

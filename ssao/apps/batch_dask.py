@@ -18,8 +18,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
-from .batch import SCENE_CACHE, Task, WorkerState, deferred_signals, digest, failure, lp_num_threads, scene_files
-from .errors import UserError
+from .batch_worker import SCENE_CACHE, Task, WorkerState, deferred_signals, digest, failure, lp_num_threads, scene_files
+from ..errors import UserError
 
 try:
     from distributed import WorkerPlugin
@@ -29,7 +29,7 @@ except ImportError:  # the client says what to install; workers always have dist
 
 @dataclass(frozen=True)
 class SceneBundle:
-    """A scene's files (ssao.batch.scene_files), scattered to the cluster once per batch."""
+    """A scene's files (ssao.apps.batch_worker.scene_files), scattered to the cluster once per batch."""
 
     sha: str
     files: dict
@@ -152,7 +152,7 @@ class _LocalClusterProcess:
         self.stream = stream or sys.stderr
         self.quiet, self.quiet_shutdown = threading.Event(), quiet_shutdown
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", "import sys; from ssao.batch_dask import serve_local_cluster; "
+            [sys.executable, "-c", "import sys; from ssao.apps.batch_dask import serve_local_cluster; "
              "serve_local_cluster(int(sys.argv[1]), int(sys.argv[2]))", str(max(1, workers)), str(threads)],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             start_new_session=True)

@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 # The whitepaper's three tables: (title, msaa mode, [(directions, steps, blur)]); rows are
 # full- and half-res AO, and a third row: half-res AO with the whitepaper's full-res blur
@@ -132,7 +132,7 @@ class BenchConfig:
         baseline on the whitepaper preset (the SDK's settings, as the whitepaper measured), a
         slice engine's levels on ssao's defaults (its default level is then the default
         frame), a preset as `ssao render --preset` reads it."""
-        from .settings import RenderSettings, apply_flat, load_preset, whitepaper_settings
+        from ..render.settings import RenderSettings, apply_flat, load_preset, whitepaper_settings
 
         if self.preset is not None:
             return apply_flat(RenderSettings(), load_preset(self.preset)).with_overrides(size=size)
@@ -158,7 +158,7 @@ def _cell_config(title, msaa, half, res, d, s, blur) -> BenchConfig | None:
 def slice_configurations(technique: str) -> list[BenchConfig]:
     """A slice engine's runs: every quality level at full res, NoAA, blurred; its default
     level also at half res and with 4xAA; and the whitepaper-default HBAO frame to compare."""
-    from .settings import DEFAULT_SLICE_QUALITY, SLICE_QUALITIES
+    from ..render.settings import DEFAULT_SLICE_QUALITY, SLICE_QUALITIES
 
     default = DEFAULT_SLICE_QUALITY[technique]
     out = [BenchConfig("NoAA", "1", False, d, s, True, technique=technique, quality=q)
@@ -171,7 +171,7 @@ def slice_configurations(technique: str) -> list[BenchConfig]:
 
 def preset_configuration(name: str) -> BenchConfig:
     """A preset's frame (a bundled name or a TOML path), timed beside the baseline."""
-    from .settings import SLICE_TECHNIQUES, RenderSettings, apply_flat, load_preset
+    from ..render.settings import SLICE_TECHNIQUES, RenderSettings, apply_flat, load_preset
 
     s = apply_flat(RenderSettings(), load_preset(name))
     t = s.ao.technique
@@ -262,7 +262,7 @@ class KernelPair:
     pass column, outside the frame."""
 
     def __init__(self, renderer, frame, camera, settings):
-        from . import constants
+        from ..render import constants
 
         ctx = self.ctx = renderer.ctx
         inputs = renderer.last_inputs
@@ -303,9 +303,9 @@ class KernelPair:
         return copy
 
     def ao(self) -> None:
-        from .passes import bitmask as bitmask_pass
-        from .passes import gtao as gtao_pass
-        from .passes import hbao as hbao_pass
+        from ..render.passes import bitmask as bitmask_pass
+        from ..render.passes import gtao as gtao_pass
+        from ..render.passes import hbao as hbao_pass
 
         s, t = self.settings, self.technique
         if t == "hbao":
@@ -319,7 +319,7 @@ class KernelPair:
                              self.radius, self.camera, self.size, layer2=self.layer2, gbuffer_grid=self.gbuffer_grid)
 
     def fetch_limit(self) -> None:
-        from .passes import fetchlimit
+        from ..render.passes import fetchlimit
 
         s = self.settings
         if self.technique == "hbao":
@@ -348,7 +348,7 @@ class KernelPair:
 
 def _internal_format(tex) -> int | None:
     """The GL internal format to give a copy of `tex`: the pipeline's normals are RGBA8_SNORM."""
-    from .pipeline import GL_RGBA8_SNORM
+    from ..render.pipeline import GL_RGBA8_SNORM
 
     return GL_RGBA8_SNORM if tex.dtype == "f1" and tex.components == 4 else None
 
@@ -363,7 +363,7 @@ def _paired_median(num, den):
 
 def machine_info(ctx) -> dict:
     """The device and host the numbers belong to."""
-    from .context import capabilities
+    from ..render.context import capabilities
 
     caps = capabilities(ctx)
     cpu = platform.processor() or ""
@@ -498,7 +498,7 @@ def slice_targets(records: list[dict], technique: str) -> list[dict]:
     """A slice engine's cost targets: its default quality's frame against the whitepaper-default
     HBAO frame (per-round ratios: the rounds are interleaved), that quality's AO pass against
     its fetch limit, and its full-res frame against its half-res one."""
-    from .settings import DEFAULT_SLICE_QUALITY
+    from ..render.settings import DEFAULT_SLICE_QUALITY
 
     by_id = {r["id"]: r for r in records}
     quality = DEFAULT_SLICE_QUALITY[technique]
@@ -624,8 +624,8 @@ def estimate_seconds(settings_list, frames: int, warmup: int) -> float:
     worth a full-res pixel for the other passes. A frame renders the AO pass once; a measured
     round adds the pass again and its fetch-limit kernel; a warm-up adds shader compilation
     (~1 s a configuration). It is the bar's (or the lines') ETA that follows the real speed."""
-    from . import constants
-    from .pipeline import render_size
+    from ..render import constants
+    from ..render.pipeline import render_size
 
     total = 0.0
     for s in settings_list:
@@ -653,9 +653,9 @@ def run_bench(scene: str = "nave", size: str = "1600x1200", *, frames: int = 5, 
     `technique` gtao or bitmask: that engine's quality levels beside the whitepaper-default
     HBAO frame (slice_configurations) instead of the whitepaper's tables. `presets`: each
     one's frame too (bundled names or TOML paths), beside the baseline."""
-    from .pipeline import Renderer, scene_camera
-    from .scene import load_scene, resolve_scene_path
-    from .settings import parse_size
+    from ..render.pipeline import Renderer, scene_camera
+    from ..scene.scene import load_scene, resolve_scene_path
+    from ..render.settings import parse_size
 
     if frames < 1:
         raise UserError(f"--frames must be at least 1, got {frames}")
@@ -835,7 +835,7 @@ def write_json(path, result: dict) -> None:
     """Write atomically: a temporary file in the same folder, then a rename."""
     import json
 
-    from .images import write_text
+    from ..images.io import write_text
 
     write_text(path, json.dumps(result, indent=2) + "\n")
 
@@ -883,7 +883,7 @@ def plot(path, result: dict) -> None:
     fig.tight_layout()
     ext = os.path.splitext(str(path))[1].lower().lstrip(".") or "png"
     try:
-        from .images import atomic_write
+        from ..images.io import atomic_write
 
         atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format=ext))
     finally:

@@ -8,7 +8,7 @@ renders the scene (AO buffer by default), compares it with `<ssao_references>/lo
 fails with the numbers, the report page and the command that accepts the new image.
 `pytest --ssao-regenerate` writes the references instead. On the renderer that made them
 (`renderer.json` beside them) the comparison is exact; elsewhere it uses the measured spread
-of honest renderers (see ssao.regression and docs/regression.md).
+of honest renderers (see ssao.images.regression and docs/regression.md).
 
 ini options (pytest.ini / pyproject's [tool.pytest.ini_options]):
   ssao_references  the reference folder, relative to the rootdir (default: ssao_references)
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from . import imagediff, regression, report
+from ..images import imagediff, regression, report
 
 _KEY = pytest.StashKey["Session"]()
 
@@ -152,7 +152,7 @@ class ImageCheck:
 
     def renderer(self):
         if self.session.renderer is None:
-            from .pipeline import Renderer
+            from ..render.pipeline import Renderer
 
             glsl = self.config.getini("ssao_glsl_dir") or None
             self.session.renderer = Renderer(glsl_dir=Path(self.config.rootpath) / glsl if glsl else None)
@@ -170,9 +170,9 @@ class ImageCheck:
         "color" (the composite), of `scene` (a path or bundled name, or an ssao Scene) with
         `settings` (a RenderSettings; default ssao's defaults) and flat overrides (size="320x240",
         technique="gtao", ...), from the scene's camera moved like `ssao render`'s flags."""
-        from .pipeline import scene_camera
-        from .scene import Scene, load_scene
-        from .settings import RenderSettings
+        from ..render.pipeline import scene_camera
+        from ..scene.scene import Scene, load_scene
+        from ..render.settings import RenderSettings
 
         if output not in OUTPUTS:
             raise ValueError(f"output must be one of {', '.join(OUTPUTS)}, got {output!r}")
@@ -229,7 +229,7 @@ class ImageCheck:
         return result
 
     def _regenerate(self, path: Path, image, now: dict) -> None:
-        from . import images
+        from ..images import io as images
 
         path.parent.mkdir(parents=True, exist_ok=True)
         status = "new"
@@ -254,8 +254,8 @@ class ImageCheck:
 
 def bundled_tolerance() -> regression.Tolerance:
     """The cross-renderer tolerance where a project measured none: from the spread ssao measured
-    on its own reference cases (ssao/spread_envelope.json, written by `make spreads`)."""
-    data = regression.read_json(Path(__file__).with_name("spread_envelope.json"))
+    on its own reference cases (ssao/images/spread_envelope.json, written by `make spreads`)."""
+    data = regression.read_json(Path(regression.__file__).with_name("spread_envelope.json"))
     if not data:
         return regression.TOLERANCE_FLOOR
     return regression.tolerance_from_spread(regression.CaseSpread(*data["envelope"]))

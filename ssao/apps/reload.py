@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
-from .errors import UserError
-from .shaders import ShaderSourceError, display_path
+from ..errors import UserError
+from ..render.shaders import ShaderSourceError, display_path
 
 
 def scene_files(scene_path: str | Path) -> list[Path]:
@@ -180,7 +180,7 @@ class LiveSession:
     def __init__(self, renderer, output: str | Path, load_scene: Callable, load_settings: Callable, *,
                  scene_files: Iterable[str | Path] = (), picture: Callable | None = None,
                  write: Callable | None = None, stdout=None, stderr=None):
-        from . import images
+        from ..images import io as images
 
         self.renderer = renderer
         self.output = str(output)
@@ -253,7 +253,7 @@ class LiveSession:
 
 
 def _default_picture(frame, settings, path=None):
-    from .outputs import main_image
+    from ..images.outputs import main_image
 
     return main_image(frame, settings, path)
 

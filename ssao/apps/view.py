@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DriverError, UserError
+from ..errors import DriverError, UserError
 
 PANEL_WIDTH = 360
 MIN_WINDOW_HEIGHT = 760
@@ -223,9 +223,9 @@ class ViewApp:
     """One `ssao view` session: window, Renderer, panel, input and the frame loop."""
 
     def __init__(self, args, parser):
-        from ssao.cli.options import camera_controls, settings_from_args
-        from .images import check_output_path
-        from .views import scene_file, view_placement
+        from .plan import camera_controls, settings_from_args
+        from ..images.io import check_output_path
+        from ..evaluation.views import scene_file, view_placement
 
         self.args, self.parser = args, parser
         if args.exit_after is not None and args.exit_after < 1:
@@ -278,7 +278,7 @@ class ViewApp:
     # --- scene, camera, settings ---------------------------------------------------------
     def _load(self, path):
         # --scene-index names a scene of the file given on the command line, not of the others
-        from .scene import load_scene
+        from ..scene.scene import load_scene
 
         given = Path(path).resolve() == self.cli_path
         return load_scene(path, getattr(self.args, "scene_index", None) if given else None)
@@ -286,7 +286,7 @@ class ViewApp:
     def scene_and_camera(self):
         """`pipeline.scene_camera` with the current controls, as `ssao render` calls it; the
         moved scene is reused while the translation stays (the mesh stays uploaded)."""
-        from .pipeline import scene_camera
+        from ..render.pipeline import scene_camera
 
         base = self.view_camera if self.scene_path == self.cli_path else None
         moved, camera = scene_camera(self.scene, base, **self.controls.kwargs())
@@ -309,8 +309,8 @@ class ViewApp:
 
     def reload_settings(self) -> None:
         """Flags (and the preset file, which may have changed) with the panel's edits on top."""
-        from ssao.cli.options import settings_from_args
-        from .settings import apply_flat
+        from .plan import settings_from_args
+        from ..render.settings import apply_flat
 
         settings = settings_from_args(self.args)
         for name, value in self.edits:
@@ -388,8 +388,8 @@ class ViewApp:
         """Render, show and (full frames) keep the frame. Returns the frame or None. Only the
         picture is read back (what the view shows and a screenshot saves) unless a debug view
         asks for the frame's other images."""
-        from .images import png_pixels
-        from .outputs import main_image
+        from ..images.io import png_pixels
+        from ..images.outputs import main_image
 
         key = self.key(settings)
         t0 = time.perf_counter()
@@ -467,8 +467,8 @@ class ViewApp:
     # --- saving --------------------------------------------------------------------------
     def save_screenshot(self, path=None) -> None:
         """F12: the 3D view at full settings, as `ssao render` writes it."""
-        from .images import write_image
-        from .outputs import main_image
+        from ..images.io import write_image
+        from ..images.outputs import main_image
 
         frame = self.full_frame()
         if frame is None:
@@ -483,8 +483,8 @@ class ViewApp:
 
     def save_preset(self) -> None:
         """Ctrl+S: the current settings as a TOML preset for --preset (the camera as a comment)."""
-        from .images import write_text
-        from .settings import preset_text
+        from ..images.io import write_text
+        from ..render.settings import preset_text
 
         path = fresh_path(Path.cwd(), f"{self.stem}-view", ".toml")
         comment = (f"Saved by ssao view from {self.scene_path.name}.\n"
@@ -671,7 +671,7 @@ class ViewApp:
         if self.args.no_watch:
             return
         from .reload import ChangeWatcher, scene_files
-        from .settings import bundled_presets
+        from ..render.settings import bundled_presets
 
         old = getattr(self, "watcher", None)
         if old is not None:
@@ -815,7 +815,7 @@ class ViewApp:
             imgui.text_wrapped(self.status)
 
     def _draw_presets(self) -> None:
-        from .settings import bundled_presets, load_preset
+        from ..render.settings import bundled_presets, load_preset
 
         imgui = self.imgui
         names = list(bundled_presets())
@@ -845,7 +845,7 @@ class ViewApp:
 
     # --- the loop ------------------------------------------------------------------------
     def run(self) -> int:
-        from .pipeline import Renderer
+        from ..render.pipeline import Renderer
 
         args = self.args
         if args.backend != "auto" or args.device is not None:
@@ -904,7 +904,7 @@ class ViewApp:
                 if layout:  # for tests and scripts that click the panel
                     import json
 
-                    from .images import write_text
+                    from ..images.io import write_text
 
                     write_text(layout, json.dumps({k: [round(v) for v in r] for k, r in self.rects.items()}))
                 shown = "" if self.view_size == (w, h) else f", shown at {self.view_size[0]}x{self.view_size[1]}"
@@ -931,8 +931,8 @@ class ViewApp:
             if frame is None:
                 print("error: no screenshot written: the last render failed", file=sys.stderr)
                 return 2
-            from .images import write_image
-            from .outputs import main_image
+            from ..images.io import write_image
+            from ..images.outputs import main_image
 
             write_image(args.screenshot, main_image(frame, self.settings, args.screenshot))
             print(args.screenshot, flush=True)
@@ -941,7 +941,7 @@ class ViewApp:
     def _print_timings(self) -> None:
         """--timings: the passes of the last full frame, whatever followed it (--spin previews),
         or why there is none."""
-        from ssao.cli.render_cmd import print_timings
+        from .plan import print_timings
 
         if self.last_full is None:
             why = (f"every render failed: {self.no_image_reason()}" if self.renders == 0 else
@@ -956,7 +956,7 @@ class ViewApp:
 
     def _save_window(self, path, fb_w, fb_h) -> None:
         """The whole window (view and panel) as drawn, before the swap."""
-        from .images import write_image
+        from ..images.io import write_image
 
         raw = self.ctx.screen.read(viewport=(0, 0, fb_w, fb_h), components=3)
         write_image(path, np.frombuffer(raw, np.uint8).reshape(fb_h, fb_w, 3)[::-1])

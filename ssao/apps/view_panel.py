@@ -1,6 +1,6 @@
 """The control panel of `ssao view`, built from the command's own flags.
 
-Every flag of `add_render_options` whose name is a setting (`ssao.settings.FLAT_NAMES`) becomes
+Every flag of `add_render_options` whose name is a setting (`ssao.render.settings.FLAT_NAMES`) becomes
 a widget: a flag with choices a combo box, an on/off pair a checkbox, a number a slider. So a
 technique, quality level or parameter added to the settings and the flags shows up here
 without a change; only the slider ranges come from a table (with a fallback). Where the valid
@@ -14,7 +14,7 @@ import argparse
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from .settings import (FLAT_NAMES, MAX_GUARD_BAND, MAX_SLICES, MSAA_MODES, QUALITIES, SLICE_QUALITIES,
+from ..render.settings import (FLAT_NAMES, MAX_GUARD_BAND, MAX_SLICES, MSAA_MODES, QUALITIES, SLICE_QUALITIES,
                        SLICE_TECHNIQUES, TECHNIQUES)
 
 # The whitepaper sample's names for its controls; other settings get their flat name.
@@ -90,7 +90,7 @@ def _number_type(action, name: str):
     type of the setting's default; None otherwise."""
     if action.type in (int, float):
         return action.type
-    from .settings import RenderSettings
+    from ..render.settings import RenderSettings
 
     default = setting_value(RenderSettings(), name)
     return type(default) if type(default) in (int, float) else None
@@ -99,7 +99,7 @@ def _number_type(action, name: str):
 def _fallback_range(kind: str, name: str) -> tuple:
     """A slider range for a setting missing from RANGES: 0 to four times its default (the
     settings' own checks reject what lies beyond their range, and the panel shows why)."""
-    from .settings import RenderSettings
+    from ..render.settings import RenderSettings
 
     default = setting_value(RenderSettings(), name)
     d = abs(default) if isinstance(default, (int, float)) else 0
@@ -158,7 +158,7 @@ def technique_fits(settings, technique: str) -> dict:
 
 def setting_value(settings, name: str):
     """The current value of flat setting `name` in `settings` (settings.flat_value)."""
-    from .settings import flat_value
+    from ..render.settings import flat_value
 
     return flat_value(settings, name)
 
@@ -184,7 +184,7 @@ def applies(name: str, technique: str) -> bool:
 def scene_choices(current: str | Path) -> list[tuple[str, Path]]:
     """(label, path) of the bundled scenes, the current file and the other scene files in
     its folder; each file once."""
-    from .scene import SCENE_EXTENSIONS, bundled_scenes
+    from ..scene.scene import SCENE_EXTENSIONS, bundled_scenes
 
     current = Path(current).resolve()
     out: dict[Path, str] = {p.resolve(): name for name, p in bundled_scenes().items()}

@@ -1,8 +1,8 @@
-"""The built-in candidates of `ssao compare` (every technique and quality), apart from ssao.compare
+"""The built-in candidates of `ssao compare` (every technique and quality), apart from ssao.evaluation.compare
 so that the command line's help can name them without importing the measurement code."""
 from __future__ import annotations
 
-from .settings import SLICE_QUALITIES
+from ..render.settings import SLICE_QUALITIES
 
 # (key, label, flat setting overrides): the candidates, in sheet order.
 CANDIDATES = (

@@ -1,5 +1,5 @@
 """`ssao compare`: render every technique and quality and the ray-traced ground truth of one
-view at the same size, then measure each against the truth (ssao.metrics) and draw a
+view at the same size, then measure each against the truth (ssao.images.metrics) and draw a
 labelled contact sheet with error heatmaps."""
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import UserError
+from ..errors import UserError
 from .reference import ReferenceResult, reference_for
 from .candidates import CANDIDATES  # noqa: F401  (the table, re-exported)
 NON_AO_PASSES = ("scene3d", "scene3d_ao", "resolve", "composite")  # an AO time is everything else (AO, blur, edges...)
@@ -91,8 +91,8 @@ def run_compare(scene, camera, settings, *, spp: int = 256, weighting: str = "co
     `pipeline.scene_camera`. With warmup, each candidate is rendered once before the timed
     render(s) so shader compiles and JIT do not count. A given `truth` is used as is;
     otherwise it is traced (with the occlusion breakdown), through the disk cache
-    (ssao.refcache) when `use_cache`. `on_candidate()` is called after each candidate's renders."""
-    from .pipeline import Renderer
+    (ssao.evaluation.refcache) when `use_cache`. `on_candidate()` is called after each candidate's renders."""
+    from ..render.pipeline import Renderer
 
     rendered = []
     own = renderer is None
@@ -121,7 +121,7 @@ def run_compare(scene, camera, settings, *, spp: int = 256, weighting: str = "co
     mask = (gl_depth > 0) & truth.foreground
     if not mask.any():
         raise UserError("nothing of the scene is visible from this camera: no pixels to compare")
-    from . import metrics
+    from ..images import metrics
 
     for c in rendered:
         c.metrics = metrics.compare(c.ao, truth.ao, mask)
@@ -274,7 +274,7 @@ def contact_sheet(res: CompareResult) -> np.ndarray:
 def _depth_check_image(depth: np.ndarray, bad: np.ndarray) -> np.ndarray:
     """The GL depth, dimmed, with the pixels that fail the depth check in red (grown by
     one pixel so single pixels show)."""
-    from .outputs import depth_display
+    from ..images.outputs import depth_display
 
     g = 0.15 + 0.6 * depth_display(depth)
     img = np.repeat(g[..., None], 3, axis=2)
@@ -296,7 +296,7 @@ def check_output_dir(outdir: str) -> None:
 def write_outputs(res: CompareResult, outdir: str) -> dict:
     """Write sheet.png, metrics.md and metrics.json into outdir (created if needed);
     returns {name: path}."""
-    from .images import write_image, write_text
+    from ..images.io import write_image, write_text
 
     check_output_dir(outdir)
     sheet = contact_sheet(res)

@@ -1,6 +1,6 @@
 """The evaluation across scenes: every candidate (a technique with its settings, given as
 data: flat setting overrides, inline or from preset files) on every view, scored against the
-cached ray-traced truth (ssao.refcache). A summary per scene with the mean and the worst
+cached ray-traced truth (ssao.evaluation.refcache). A summary per scene with the mean and the worst
 scene, and the quality-versus-cost plot with its Pareto front. `ssao compare` (several
 scenes or candidates), `ssao tune` and `make quality` use it."""
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
+from ..errors import UserError
 
 # The summary's metrics: (key in the per-candidate data, column title, better: +1 higher, -1 lower).
 SUMMARY_METRICS = (
@@ -38,7 +38,7 @@ class CandidateSpec:
 
 
 def builtin_candidates() -> list[CandidateSpec]:
-    """The candidates of a plain `ssao compare`: ssao.compare.CANDIDATES (HBAO's levels, the
+    """The candidates of a plain `ssao compare`: ssao.evaluation.compare.CANDIDATES (HBAO's levels, the
     ray-march, and GTAO's and the bitmask's levels)."""
     from .compare import CANDIDATES
 
@@ -46,7 +46,7 @@ def builtin_candidates() -> list[CandidateSpec]:
 
 
 def _check_overrides(where: str, flat: dict) -> dict:
-    from .settings import RenderSettings, apply_flat
+    from ..render.settings import RenderSettings, apply_flat
 
     flat = {k.replace("-", "_"): v for k, v in flat.items()}
     for k in ("size", "width", "height"):
@@ -72,7 +72,7 @@ def _value(text: str):
 def parse_candidate(text: str) -> CandidateSpec:
     """`KEY:name=value,name=value` (flat setting names, as in presets), or a preset file path
     (the key is the file's stem)."""
-    from .settings import load_preset
+    from ..render.settings import load_preset
 
     if ":" not in text and (text.endswith(".toml") or Path(text).exists()):
         flat = load_preset(text)
@@ -97,7 +97,7 @@ def load_candidates(path: str | os.PathLike) -> list[CandidateSpec]:
     (relative to the file) for a preset's settings, which the table's own keys override."""
     import tomllib
 
-    from .settings import load_preset
+    from ..render.settings import load_preset
 
     p = Path(path)
     try:
@@ -287,7 +287,7 @@ def pareto_plot(s: Summary, path: str | os.PathLike) -> None:
     """Mean affine Pearson r (and the worst scene's, hollow) against mean AO ms, log x, with
     the Pareto front of the means drawn as a step line."""
     from .compare import _matplotlib
-    from .images import write_image
+    from ..images.io import write_image
 
     _, Figure, FigureCanvasAgg = _matplotlib()
     agg = s.aggregate()
@@ -329,7 +329,7 @@ def pareto_plot(s: Summary, path: str | os.PathLike) -> None:
 def write_summary(s: Summary, outdir: str | os.PathLike) -> dict:
     """DIR/summary.md, DIR/summary.json and DIR/pareto.png; returns {name: path}."""
     from .compare import _json_default
-    from .images import write_text
+    from ..images.io import write_text
 
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
@@ -344,7 +344,7 @@ def write_summary(s: Summary, outdir: str | os.PathLike) -> dict:
 def splice(markdown_path: str | os.PathLike, text: str, tag: str = "quality-tables") -> None:
     """Replace what lies between `<!-- TAG:begin -->` and `<!-- TAG:end -->` in a markdown
     file (QUALITY.md) with `text`."""
-    from .images import write_text
+    from ..images.io import write_text
 
     p = Path(markdown_path)
     doc = p.read_text()
@@ -361,7 +361,7 @@ def run(truths: list, candidates: list, settings, *, renderer, repeats: int = 1,
     """Render every candidate on every scene (truths from `load_truths`) and score it. Each
     scene's `compare.CompareResult` goes to `on_scene` (to write its sheet and tables) and is
     then dropped, so memory does not grow with the number of scenes. `progress`
-    (`ssao.progress.Progress`) advances by one for each candidate rendered on a scene."""
+    (`ssao.evaluation.progress.Progress`) advances by one for each candidate rendered on a scene."""
     from .compare import run_compare
 
     per_scene, info = {}, {}
@@ -399,7 +399,7 @@ def views_sheet(truths: list, path: str | os.PathLike, columns: int = 3) -> None
     """The truth AO of each scene, labelled, in a grid (QUALITY.md's picture of the views);
     background blue."""
     from .compare import _matplotlib
-    from .images import write_image
+    from ..images.io import write_image
 
     matplotlib, Figure, FigureCanvasAgg = _matplotlib()
     gray = matplotlib.colormaps["gray"].with_extremes(bad=(0.35, 0.55, 0.75))

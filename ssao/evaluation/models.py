@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
+from ..errors import UserError
 
 CONVERTER_VERSION = 1  # bump when the conversion changes: cached .glb files are rebuilt
 
@@ -295,7 +295,7 @@ def _urdf_parts(model: Model, files: dict) -> list:
 
 def build(model: Model, files: dict, out: Path) -> int:
     """Write the model as .glb (world-space triangles, one node per part); returns triangles."""
-    from .gltf_writer import Mesh, Node, write_gltf
+    from ..scene.gltf_writer import Mesh, Node, write_gltf
 
     if model.kind == "obj":
         pos, idx = _load_mesh(files[model.main], "obj")

@@ -1,4 +1,4 @@
-"""A disk cache of ray-traced references (`ssao.reference`), so that compare, tune and the
+"""A disk cache of ray-traced references (`ssao.evaluation.reference`), so that compare, tune and the
 quality tables compute each truth once.
 
 The key is a sha256 of everything the image depends on: the scene's triangles (positions
@@ -172,7 +172,7 @@ def cached_reference(scene, camera, width: int, height: int, *, radius: float, s
 
 def _for(scene, settings) -> dict:
     """The size, radius, attenuation and back-face culling of a render with `settings`."""
-    from .constants import ao_radius
+    from ..render.constants import ao_radius
 
     w, h = settings.size
     return {"width": w, "height": h, "radius": ao_radius(settings.ao, scene.diagonal),

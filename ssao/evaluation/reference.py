@@ -30,14 +30,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import Camera
-from .errors import UserError
-from .materials import texture_alpha
-from .scene import Scene
+from ..scene.camera import Camera
+from ..errors import UserError
+from ..scene.materials import texture_alpha
+from ..scene.scene import Scene
 
 WEIGHTINGS = ("cosine", "falloff")
 # Bump when the estimator changes what it computes (ray origins, sampling, hashing...):
-# cached references (ssao.refcache) made by another version are not reused.
+# cached references (ssao.evaluation.refcache) made by another version are not reused.
 REFERENCE_VERSION = 1
 MAX_SPP = 1 << 16
 RAYS_PER_CALL = 1 << 20  # hemisphere rays traced per Embree call: bounds memory (~100 MiB)
@@ -156,7 +156,7 @@ class Visibility:
         return Visibility(face_mat, alpha, uv, list(mats), cutoff, cutout, culled, front)
 
     def digest(self) -> str:
-        """sha256 of everything `hidden` depends on besides the triangles (for ssao.refcache)."""
+        """sha256 of everything `hidden` depends on besides the triangles (for ssao.evaluation.refcache)."""
         import hashlib
 
         h = hashlib.sha256()
@@ -427,7 +427,7 @@ def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radiu
     Every ray, primary and hemisphere, sees what Scene3D draws (Visibility): it passes
     through alpha cut-out texels, and with `cull_back_faces` (the render setting) through
     single-sided faces seen from behind, as if they were not there. `progress` shows a bar
-    with an ETA on stderr (`ssao.progress`), named `label`."""
+    with an ETA on stderr (`ssao.evaluation.progress`), named `label`."""
     if weighting not in WEIGHTINGS:
         raise UserError(f"weighting must be one of {', '.join(WEIGHTINGS)}, got {weighting!r}")
     if isinstance(spp, bool) or int(spp) != spp or not (1 <= spp <= MAX_SPP):
@@ -534,7 +534,7 @@ def reference_for(scene: Scene, camera: Camera, settings, *, spp: int = 64, weig
                   seed: int | None = None, progress: bool = False, breakdown: bool = False) -> ReferenceResult:
     """`reference_ao` with the radius, attenuation, size, seed and back-face culling a render
     with `settings` (a RenderSettings) would use."""
-    from .constants import ao_radius
+    from ..render.constants import ao_radius
 
     w, h = settings.size
     return reference_ao(scene, camera, w, h, radius=ao_radius(settings.ao, scene.diagonal), spp=spp,

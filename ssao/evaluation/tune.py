@@ -6,7 +6,7 @@ worst scene's r stays at or above the floor (by default the starting point's wor
 0.01), so that the mean cannot be bought by giving up one scene. A step must raise the mean
 by at least MIN_GAIN.
 
-Search: parameters in the order of the space table (ssao/tune_space.toml, data: other engines
+Search: parameters in the order of the space table (ssao/evaluation/tune_space.toml, data: other engines
 add their tables). For each parameter the neighbours are tried in order (float/int: value +
 step, then - step, clamped to the range; choice: every other value; bool: the other one); a
 taken step is followed by further steps in the same direction while they help. After a
@@ -19,7 +19,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 MIN_GAIN = 5e-4
 DEFAULT_WORST_DROP = 0.01
@@ -44,7 +44,7 @@ def load_space(technique: str, path: str | None = None) -> list[Param]:
     """The parameter table of a technique, checked."""
     import tomllib
 
-    from .settings import FLAT_NAMES
+    from ..render.settings import FLAT_NAMES
 
     p = Path(path) if path else space_path()
     try:
@@ -87,7 +87,7 @@ def load_space(technique: str, path: str | None = None) -> list[Param]:
 
 def current_value(settings, name: str):
     """The value of a flat setting in a RenderSettings, as its technique renders it."""
-    from .settings import flat_value
+    from ..render.settings import flat_value
 
     return flat_value(settings, name)
 
@@ -234,7 +234,7 @@ def _toml_value(v) -> str:
 
 
 def preset_text(point: dict, comments: list[str]) -> str:
-    """A preset TOML (flat keys, as ssao/presets/*.toml) with leading comment lines."""
+    """A preset TOML (flat keys, as ssao/render/presets/*.toml) with leading comment lines."""
     lines = [f"# {c}" if c else "#" for c in comments]
     lines += [f"{k} = {_toml_value(v)}" for k, v in point.items()]
     return "\n".join(lines) + "\n"

@@ -1,5 +1,5 @@
-"""Named views: a model (a bundled scene or a fetched real model, ssao.models) and a camera,
-read from ssao/views.toml. The evaluation (`ssao compare`, `ssao tune`, QUALITY.md) measures
+"""Named views: a model (a bundled scene or a fetched real model, ssao.evaluation.models) and a camera,
+read from ssao/evaluation/views.toml. The evaluation (`ssao compare`, `ssao tune`, QUALITY.md) measures
 on the catalogue's evaluation set; any command that takes a scene also takes a view name."""
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ def get(name: str) -> View | None:
 def model_file(view: View, fetch: bool = True) -> Path:
     """The scene file of a view's model, fetching a real model on first use."""
     from . import models
-    from .scene import resolve_scene_path
+    from ..scene.scene import resolve_scene_path
 
     if view.model not in models.MODELS:
         return resolve_scene_path(view.model)
@@ -84,7 +84,7 @@ def model_file(view: View, fetch: bool = True) -> Path:
 
 def view_camera(view: View):
     """The view's own camera, or None to use the file's."""
-    from .pipeline import look_at_camera
+    from ..render.pipeline import look_at_camera
 
     if view.eye is None:
         return None
@@ -94,7 +94,7 @@ def view_camera(view: View):
 def scene_file(name_or_path: str, fetch: bool = True) -> tuple[Path, str]:
     """(scene file, label) of a view name, a bundled scene name or a path, before loading:
     the label names outputs (the view's name, else the file's stem)."""
-    from .scene import resolve_scene_path
+    from ..scene.scene import resolve_scene_path
 
     view = get(str(name_or_path))
     if view is not None and not Path(str(name_or_path)).exists():
@@ -119,8 +119,8 @@ def open_scene(name_or_path: str, *, fetch: bool = True, scene_index: int | None
     """(scene, camera, path) for a view name, a bundled scene name or a scene file, with the
     command line's camera controls (orbit, zoom, fovy, translate, eye, target) applied on top
     (`pipeline.scene_camera`). The scene is named after the view."""
-    from .pipeline import scene_camera
-    from .scene import load_scene
+    from ..render.pipeline import scene_camera
+    from ..scene.scene import load_scene
 
     path, label = scene_file(name_or_path, fetch)
     scene = load_scene(path, scene_index)
@@ -133,7 +133,7 @@ def open_scene(name_or_path: str, *, fetch: bool = True, scene_index: int | None
 def write_view_glb(name: str, out: Path) -> Path:
     """The view's model with its camera added as the file's first camera (so plain
     `ssao render FILE` and other tools see the view), written as .glb."""
-    from .gltf_writer import Mesh, Node, PerspectiveCamera, look_at, write_gltf
+    from ..scene.gltf_writer import Mesh, Node, PerspectiveCamera, look_at, write_gltf
 
     view = get(name)
     if view is None:

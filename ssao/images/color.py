@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import UserError
+from ..errors import UserError
 
 TRANSPARENT = "transparent"
 
@@ -61,7 +61,7 @@ def encode_srgb(linear: np.ndarray) -> np.ndarray:
 
 def quantize8(values: np.ndarray) -> np.ndarray:
     """[0, 1] values as an 8-bit file stores them: round(v * 255), clipped, NaN 0 (what
-    ssao.images writes for a float array)."""
+    ssao.images.io writes for a float array)."""
     v = np.asarray(values, dtype=np.float64)
     v = np.clip(v, 0.0, 1.0)
     v *= 255.0

@@ -1,14 +1,14 @@
 """Turning a Frame into the images users write: the composite, AOVs and debug views.
 
 The picture (the composite, --color-out, --debug-view color) is linear in a float file (EXR)
-and sRGB-encoded in the 8- and 16-bit ones (ssao.color.display_pixels); over a transparent
+and sRGB-encoded in the 8- and 16-bit ones (ssao.images.color.display_pixels); over a transparent
 background it carries the coverage as alpha. The other buffers are data, written as they are."""
 from __future__ import annotations
 
 import numpy as np
 
 from .color import display_pixels
-from .errors import UserError
+from ..errors import UserError
 
 
 def is_float_file(path) -> bool:

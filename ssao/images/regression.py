@@ -10,7 +10,7 @@ case). A comparison runs in one of two modes:
   the measured renderer this one is (same GL_RENDERER and GL_VERSION), else the largest over
   every measured renderer.
 
-Used by tests/test_regression.py and by the pytest plugin (ssao.pytest_plugin) that other
+Used by tests/test_regression.py and by the pytest plugin (ssao.apps.pytest_plugin) that other
 projects use for their own scenes."""
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import imagediff, images
+from . import imagediff, io as images
 
 LSB = 1.0 / 255.0
 RENDERER_FILE = "renderer.json"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import images
+from . import io as images
 
 __all__ = ["ReportEntry", "ReportBuilder", "display_pixels", "heat_map", "write_report", "remove_report",
            "assets_dir_for"]

@@ -4,7 +4,7 @@ on a caller's own textures."""
 from __future__ import annotations
 
 from . import constants
-from .errors import UserError
+from ..errors import UserError
 from .settings import NORMAL_TECHNIQUES, SLICE_TECHNIQUES
 from .passes import bitmask as bitmask_pass
 from .passes import blur as blur_pass

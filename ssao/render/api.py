@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from . import constants
-from .errors import UserError
+from ..errors import UserError
 from .settings import RenderSettings
 
 DEPTH_KINDS = ("linear", "hardware")

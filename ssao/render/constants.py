@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .camera import Camera
+from ..scene.camera import Camera
 from .settings import AOSettings, BlurSettings, GTAOSettings, HBAOSettings
 
 DEFAULT_RADIUS_FRACTION = 0.05  # default R = radius_scale x 5% of the scene's bounding-box diagonal

@@ -5,7 +5,7 @@ import ctypes
 import ctypes.util
 import os
 
-from .errors import DriverError
+from ..errors import DriverError
 
 GL_REQUIRE = 450
 

@@ -10,13 +10,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import constants
-from .camera import Camera, apply_controls, fit_clip_planes, frame_bounds, grid_projection, look_at, widened
-from .errors import UserError
+from ..scene.camera import Camera, apply_controls, fit_clip_planes, frame_bounds, grid_projection, look_at, widened
+from ..errors import UserError
 from .ao_stage import AOStage
 from .passes import composite as composite_pass
 from .passes import resolve as resolve_pass
 from .passes import scene3d as scene3d_pass
-from .scene import Scene
+from ..scene.scene import Scene
 from .settings import COVERAGE_MODES, RenderSettings
 from .shaders import ShaderLibrary
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from numpy import bool_ as np_bool
 
-from .errors import UserError
+from ..errors import UserError
 
 TECHNIQUES = ("hbao", "raymarch", "gtao", "bitmask", "none")
 QUALITIES = ("low", "normal", "high")
@@ -261,7 +261,7 @@ class RenderSettings:
     # glTF doubleSided false asks for back faces to be culled; off by default: on closed meshes
     # it changes only z-tie pixels, and the bundled scenes' references were made without it.
     cull_back_faces: bool = False
-    # What shows behind the scene (ssao.color.parse_background): a colour, or "transparent"
+    # What shows behind the scene (ssao.images.color.parse_background): a colour, or "transparent"
     # for RGBA output with the MSAA coverage as alpha.
     background: str = "black"
     normal_maps: bool = True        # the materials' normalTexture bends the colour's shading normal
@@ -269,8 +269,8 @@ class RenderSettings:
 
     @property
     def background_color(self):
-        """The parsed background (ssao.color.Background)."""
-        from .color import parse_background
+        """The parsed background (ssao.images.color.Background)."""
+        from ..images.color import parse_background
 
         return parse_background(self.background)
 
@@ -284,7 +284,7 @@ class RenderSettings:
         _flag("cull_back_faces", self.cull_back_faces)
         _flag("normal_maps", self.normal_maps)
         _flag("baked_ao", self.baked_ao)
-        from .color import parse_background
+        from ..images.color import parse_background
 
         parse_background(self.background)  # a bad colour is a UserError here, before any GL
         _range("guard_band", self.guard_band, 0, MAX_GUARD_BAND)

@@ -7,7 +7,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 _INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"\s*(//.*)?$')
 _INCLUDE_ANY = re.compile(r"^\s*#\s*include\b")
@@ -20,7 +20,7 @@ MAX_ERROR_LINES = 12
 
 def default_glsl_dir() -> Path:
     """The bundled shaders: ssao/glsl in a wheel, the repository's glsl/ in a checkout."""
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # ssao/, above this room
     for cand in (here / "glsl", here.parent / "glsl"):
         if (cand / "common").is_dir():
             return cand

@@ -7,7 +7,7 @@ cameras.  Everything is written from numpy arrays; trimesh is not used.
 
 Example::
 
-    from ssao.gltf_writer import Mesh, Node, PerspectiveCamera, write_gltf, look_at
+    from ssao.scene.gltf_writer import Mesh, Node, PerspectiveCamera, write_gltf, look_at
 
     box = Mesh("box", positions=v, indices=f)            # index type picked for you
     cam = Node("camera", camera=PerspectiveCamera(yfov=math.radians(60), znear=0.05),

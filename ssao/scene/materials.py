@@ -1,7 +1,7 @@
 """Surface appearance for Scene3D, whatever the file format: materials (base colour, an
 optional base colour texture with its sampler, a tangent-space normal map and an occlusion
 texture with theirs, alpha mode, double-sidedness, unlit) and the per-mesh vertex data they
-need (`Look`). glTF (ssao.gltf.materials) and OBJ/MTL (ssao.scene) fill them.
+need (`Look`). glTF (ssao.scene.gltf.materials) and OBJ/MTL (ssao.scene.scene) fill them.
 
 A scene without any material data (Scene.looks None) is drawn exactly as the whitepaper's
 sample draws it: flat shaded green. Inside a scene that has materials, a primitive without
@@ -151,7 +151,7 @@ def texture_alpha(texture: Texture, sampler: Sampler, uv: np.ndarray) -> np.ndar
     """Alpha in [0, 1] of `texture` at texture coordinates uv (N, 2) (u right, v down the
     image), as Scene3D's sampler reads it at magnification: the sampler's wrap modes, and
     its mag filter (the nearest texel, or bilinear between four) on the base level. Pure
-    numpy, for the ray tracer (ssao.reference) to see the same alpha cut-outs.
+    numpy, for the ray tracer (ssao.evaluation.reference) to see the same alpha cut-outs.
 
     MIRRORED_REPEAT folds the coordinate into [0, 1] and clamps, as glsl/scene3d.frag does.
     Alpha is linear in an sRGB texture, so filtering it needs no decoding."""

@@ -1,5 +1,5 @@
-"""Scenes: glTF 2.0 (.gltf/.glb, read by the ssao.gltf package), OBJ, PLY and STL (through
-trimesh), flattened to world-space triangles with their materials (ssao.materials), plus the
+"""Scenes: glTF 2.0 (.gltf/.glb, read by the ssao.scene.gltf package), OBJ, PLY and STL (through
+trimesh), flattened to world-space triangles with their materials (ssao.scene.materials), plus the
 file's first camera."""
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import Camera
-from .errors import UserError
+from ..errors import UserError
 from .materials import Look, Material
 
 SCENE_EXTENSIONS = (".gltf", ".glb", ".obj", ".ply", ".stl")
@@ -18,7 +18,7 @@ SCENE_EXTENSIONS = (".gltf", ".glb", ".obj", ".ply", ".stl")
 
 def bundled_dir() -> Path:
     """The bundled scenes: ssao/scenes in a wheel, the repository's scenes/ in a checkout."""
-    here = Path(__file__).resolve().parent
+    here = Path(__file__).resolve().parents[1]  # ssao/, above this room
     for cand in (here / "scenes", here.parent / "scenes"):
         if cand.is_dir() and any(cand.glob("*.glb")):
             return cand
@@ -130,7 +130,7 @@ def load_scene(name_or_path: str | Path, scene_index: int | None = None) -> Scen
     """Load a bundled scene by name or a file by path (for glTF, the file's default scene
     or `scene_index`). Raises UserError on bad input.
 
-    glTF files are read by the `ssao.gltf` package, which checks everything before it
+    glTF files are read by the `ssao.scene.gltf` package, which checks everything before it
     allocates (URIs stay in the scene's folder, sizes are checked against the real bytes...)
     and flattens the node tree itself: the same scene trimesh gives for the clean GLB it can
     also write (tests/test_scene_files.py compares the two), without importing trimesh.
@@ -157,7 +157,7 @@ def load_scene(name_or_path: str | Path, scene_index: int | None = None) -> Scen
 
 
 def scene_from_gltf(g, path: Path) -> Scene:
-    """The Scene of a read glTF file (an ssao.gltf.GltfScene)."""
+    """The Scene of a read glTF file (an ssao.scene.gltf.GltfScene)."""
     with _quiet():
         meshes, looks, dropped, normals = _finish([(m.name, m.positions, m.triangles, m.mesh_name, m.look, m.normals)
                                                    for m in g.meshes])
@@ -236,7 +236,7 @@ def drop_degenerate(pos: np.ndarray, idx: np.ndarray) -> np.ndarray:
 
 class _FolderResolver:
     """What trimesh may read besides the scene file (an OBJ's mtllib and map_Kd): only files
-    beside it, by the glTF URI rules (ssao.gltf.validation.resolve_uri), each at most
+    beside it, by the glTF URI rules (ssao.scene.gltf.validation.resolve_uri), each at most
     MAX_SCENE_FILE_BYTES, and images only if their header's size is within the texture
     limits. A refused or missing file leaves its material out, with a warning."""
 

@@ -45,7 +45,7 @@ _ROOT = _HERE.parent.parent
 if (_ROOT / "ssao" / "gltf_writer.py").is_file():  # run from a checkout
     sys.path.insert(0, str(_ROOT))
 
-from ssao.gltf_writer import (  # noqa: E402
+from ssao.scene.gltf_writer import (  # noqa: E402
     Mesh, Node, OrthographicCamera, PerspectiveCamera, Primitive, build_gltf, look_at, write_gltf)
 
 

@@ -1,7 +1,7 @@
 """Scene3D: one draw writes colour, linear eye depth and eye-space normal (MRT).
 
 A scene without materials is one draw of SPEC (the sample's flat green). A scene with
-materials (ssao.materials) is one draw per batch of materials that share GL state (textures
+materials (ssao.scene.materials) is one draw per batch of materials that share GL state (textures
 and samplers, alpha cut-out, culling), with the shader variant the batch needs (defines
 MATERIALS, TEXTURED, ALPHA_CUTOUT, NORMAL_MAP, OCCLUSION_MAP, UNLIT; see spec_for). A
 cut-out's fragment shader discards texels below the cutoff, so they are missing from colour,
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import materials as mt
+from ...scene import materials as mt
 from ..shaders import ProgramSpec
 
 SPEC = ProgramSpec.make(vertex="scene3d.vert", fragment="scene3d.frag")
@@ -179,7 +179,7 @@ class Geometry:
             for what, tex in (("texture", m.texture), ("normal texture", m.normal_map and m.normal_map.texture),
                               ("occlusion texture", m.occlusion and m.occlusion.texture)):
                 if tex is not None and max(tex.size) > top:
-                    from ..errors import UserError
+                    from ...errors import UserError
 
                     raise UserError(f"the {what} of material {m.name!r} is {tex.size[0]}x{tex.size[1]}, "
                                     f"over this driver's GL_MAX_TEXTURE_SIZE {top}")

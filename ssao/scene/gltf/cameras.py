@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from ..camera import Camera
-from ..errors import UserError
+from ...errors import UserError
 from .validation import Checker, show
 
 

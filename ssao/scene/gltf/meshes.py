@@ -2,7 +2,7 @@
 decoding to one triangle list per mesh (strips and fans converted, non-indexed primitives
 indexed, primitives merged, Draco decoded), with the per-vertex normals (NORMAL; glTF's flat
 normals, drawn from derivatives, where a primitive has none), colours, texture coordinates and
-normal-map tangents (TANGENT, else MikkTSpace's: ssao.tangents) and per-triangle materials that
+normal-map tangents (TANGENT, else MikkTSpace's: ssao.scene.tangents) and per-triangle materials that
 Scene3D's materials need."""
 from __future__ import annotations
 

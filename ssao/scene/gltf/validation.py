@@ -12,7 +12,7 @@ import struct
 import urllib.parse
 from pathlib import Path
 
-from ..errors import UserError
+from ...errors import UserError
 from . import limits
 
 GLB_MAGIC = b"glTF"
