@@ -230,6 +230,29 @@ def test_obj_references_are_not_followed(tmp_path, opened):
     assert not [p for p in opened if "secret" in p]
 
 
+
+@pytest.mark.parametrize("w,h,says", [(20000, 100, "20000x100 pixels, over the limits"),
+                                      (70000, 70000, "claims more pixels than the limits allow")])
+def test_obj_texture_over_the_size_limit_is_refused_from_its_header(tmp_path, capsys, w, h, says):
+    """An OBJ's map_Kd whose PNG header is over the texture limits (one side over 16384; or
+    70000 x 70000, a 19 GB decode, over Pillow's own limit too) is refused before trimesh
+    decodes it: its material is left out with a warning, the geometry loads."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b""))
+    (tmp_path / "huge.png").write_bytes(png)
+    (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd huge.png\n")
+    obj = tmp_path / "tri.obj"
+    obj.write_text("mtllib m.mtl\nusemtl m\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
+    assert load_scene(obj).triangle_count == 1
+    err = capsys.readouterr().err
+    assert "huge.png" in err and says in err, err
+
 # --- 1. glTF safety: data URIs, sizes, indices, values -----------------------------------------
 
 def test_data_uri_size_limit(tmp_path, monkeypatch):

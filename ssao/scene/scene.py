@@ -3,7 +3,6 @@ trimesh), flattened to world-space triangles with their materials (ssao.scene.ma
 file's first camera."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -272,11 +271,17 @@ class _FolderResolver:
 
 def _check_image_header(data: bytes, name: str) -> None:
     """Raise UserError if `data` is an image (by its header) over the texture limits."""
+    import io
+
     try:
         from PIL import Image
-
+    except ImportError:  # no Pillow: trimesh decides
+        return
+    try:
         im = Image.open(io.BytesIO(data))
-    except Exception:  # not an image (an .mtl), or no Pillow: trimesh decides
+    except Image.DecompressionBombError:  # Pillow's own limit, above ours
+        raise UserError(f"image {name[:60]!r} claims more pixels than the limits allow") from None
+    except Exception:  # not an image (an .mtl): trimesh decides
         return
     from .gltf.materials import check_image_size
 
