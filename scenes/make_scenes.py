@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 _HERE = Path(__file__).resolve().parent
-if (_HERE.parent / "ssao" / "gltf_writer.py").is_file():  # run from a checkout
+if (_HERE.parent / "ssao" / "scene" / "gltf_writer.py").is_file():  # run from a checkout
     sys.path.insert(0, str(_HERE.parent))
 
 from ssao.scene.gltf_writer import (  # noqa: E402

@@ -29,7 +29,7 @@ def test_accurate_preset_is_the_tuned_bitmask_with_two_layers():
     assert s.ao.technique == "bitmask" and s.ao.depth_layers == 2
     assert s.gtao.level("bitmask") == (4, 28)
     assert s != RenderSettings()
-    head = (ROOT / "ssao" / "presets" / "accurate.toml").read_text().splitlines()[0]
+    head = (ROOT / "ssao" / "render" / "presets" / "accurate.toml").read_text().splitlines()[0]
     assert head.startswith("# Written by `ssao tune --eval-set")
 
 

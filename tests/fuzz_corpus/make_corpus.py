@@ -42,7 +42,7 @@ import numpy as np
 
 _HERE = Path(__file__).resolve().parent
 _ROOT = _HERE.parent.parent
-if (_ROOT / "ssao" / "gltf_writer.py").is_file():  # run from a checkout
+if (_ROOT / "ssao" / "scene" / "gltf_writer.py").is_file():  # run from a checkout
     sys.path.insert(0, str(_ROOT))
 
 from ssao.scene.gltf_writer import (  # noqa: E402
