@@ -383,9 +383,9 @@ class _Opens:
 
 
 def _allowed_roots(folder: Path) -> list[str]:
-    import ssao.scene.scene
+    import ssao
 
-    roots = {sys.prefix, sys.base_prefix, sys.exec_prefix, str(Path(ssao.scene.scene.__file__).resolve().parent),
+    roots = {sys.prefix, sys.base_prefix, sys.exec_prefix, str(Path(ssao.__file__).resolve().parent),
              str(folder.resolve())}
     return [os.path.realpath(r) for r in roots]
 

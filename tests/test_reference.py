@@ -12,7 +12,7 @@ pytest.importorskip("embreex")
 
 from conftest import plane_scene, run_cli  # noqa: E402
 
-from ssao import reference  # noqa: E402
+from ssao.evaluation import reference  # noqa: E402
 from ssao.scene.camera import Camera, fit_clip_planes, look_at  # noqa: E402
 from ssao.scene.scene import Scene  # noqa: E402
 

@@ -19,6 +19,7 @@ import pytest
 from conftest import require_fetched, run_cli
 from ssao.images import io as images
 from ssao.render.settings import DEBUG_VIEWS, FLAT_NAMES, TECHNIQUES, RenderSettings, apply_flat, load_preset, preset_text
+from ssao.render.shaders import default_glsl_dir
 
 SIZE = ("--size", "160x120")
 
@@ -629,7 +630,7 @@ def _typo(glsl: Path) -> int:
 @pytest.mark.parametrize("how", ["R", "watch"])
 def test_shader_typo_is_reported_with_file_line_and_survived(xdisplay, tmp_path, how):
     glsl = tmp_path / "glsl"
-    shutil.copytree(Path(images.__file__).resolve().parents[1] / "glsl", glsl)
+    shutil.copytree(default_glsl_dir(), glsl)
     shot = tmp_path / "shot.png"
     extra = ("--no-watch",) if how == "R" else ()
     v = View(xdisplay, "room", *SIZE, "--glsl-dir", glsl, "--screenshot", shot, "--window-screenshot",
@@ -660,7 +661,7 @@ def test_shader_typo_is_reported_with_file_line_and_survived(xdisplay, tmp_path,
 
 def _glsl_copy(tmp_path) -> Path:
     glsl = tmp_path / "glsl"
-    shutil.copytree(Path(images.__file__).resolve().parents[1] / "glsl", glsl)
+    shutil.copytree(default_glsl_dir(), glsl)
     return glsl
 
 
