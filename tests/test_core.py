@@ -181,11 +181,24 @@ def _png(values):
     return np.rint(np.clip(values, 0.0, 1.0) * 255.0) / 255.0
 
 
+def _srgb_png(linear):
+    """What an 8-bit PNG of a linear colour holds: the sRGB curve (IEC 61966-2-1), then 8 bits."""
+    c = np.clip(linear, 0.0, 1.0).astype(np.float64)
+    return _png(np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055))
+
+
+def _close_to_srgb(png, linear):
+    """ssao encodes from a table (2^-11 buckets): at most one 8-bit level off the exact curve, rarely."""
+    d = np.abs(png - _srgb_png(linear))
+    return d.max() <= 1 / 255 + 1e-6 and (d > 1e-6).mean() < 0.01
+
+
 def test_render_cli_writes_each_output_with_its_documented_mapping(tmp_path, renderer):
     """Every output of `ssao render` read back and checked against the Python API's frame of
     the same settings: -o the composite (colour x AO), --ao-out the AO, --depth-out the linear
     depth (raw in EXR, / the farthest surface in PNG, background 0), --normal-out the eye-space
-    normals (raw in EXR, n*0.5+0.5 in PNG, background 0), --color-out Scene3D's colour before AO."""
+    normals (raw in EXR, n*0.5+0.5 in PNG, background 0), --color-out Scene3D's colour before AO;
+    colours in PNG sRGB-encoded, in EXR linear."""
     from ssao.images.io import read_image
 
     out = {k: tmp_path / f"{k}.{ext}" for k, ext in (("main", "png"), ("main_f", "exr"), ("ao", "exr"),
@@ -200,9 +213,9 @@ def test_render_cli_writes_each_output_with_its_documented_mapping(tmp_path, ren
     f = _api_frame(renderer, "spheres", (64, 48))
     fg = f.depth > 0
     assert fg.any() and (~fg).any()
-    # the composite: 8-bit in PNG, float in EXR, and it is colour x AO
+    # the composite: sRGB 8-bit in PNG, linear float in EXR, and it is colour x AO
     assert np.array_equal(read_image(out["main_f"]), f.color)
-    assert np.abs(read_image(out["main"]) - _png(f.color)).max() < 1e-6
+    assert _close_to_srgb(read_image(out["main"]), f.color)
     assert np.allclose(f.color, f.scene_color * f.ao[..., None], atol=1e-6)
     # AO: raw in EXR, 8-bit in PNG; somewhere occluded
     ao = read_image(out["ao"])[..., 0]
@@ -220,7 +233,7 @@ def test_render_cli_writes_each_output_with_its_documented_mapping(tmp_path, ren
     assert (n_png[~fg] == 0).all() and n_png[fg].min() >= 0.0 and (n_png[fg][:, 2] > 0.5).all()
     # the colour before AO: Scene3D's colour, lighter than the composite where the AO darkens
     c = read_image(out["c"])
-    assert np.abs(c - f.scene_color).max() < 1e-6
+    assert _close_to_srgb(c, f.scene_color)
     dark = fg & (f.ao < 0.8)
     assert dark.sum() > 5 and (c[dark].sum(-1) > read_image(out["main"])[dark].sum(-1) + 0.05).all()
 

@@ -37,6 +37,11 @@ def _other_value(name, action, default):
         choice = next(c for c in action.choices if str(c) != str(current) and c != "none" and c != "8")
         return [str(choice)], choice
     cur = flat_value(default, name)
+    if isinstance(cur, str):  # a colour (--background)
+        for v in ("white", "#336699", "transparent"):
+            got = flat_value(default.with_overrides(**{name: v}), name)
+            if got != cur:
+                return [v], got
     for v in (3, 2, 5) if action.type is int or isinstance(cur, int) and not isinstance(cur, bool) else \
             (0.37, 1.37, 2.5, 37.0):
         try:
