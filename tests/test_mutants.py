@@ -12,7 +12,7 @@ from mutants import check
 
 REPO = Path(__file__).resolve().parents[1]
 FRAME_SHADERS = ("scene3d.frag", "scene3d.vert", "resolve.frag", "edges.frag", "thickness.frag", "hbao.frag",
-                 "raymarch.frag", "gtao.frag", "bitmask.frag", "blur.frag", "composite.frag")
+                 "raymarch.frag", "gtao.frag", "bitmask.frag", "blur.frag", "composite.frag", "composite_half.comp")
 
 
 def test_the_catalogue_covers_every_pass_and_what_users_see():
@@ -20,7 +20,8 @@ def test_the_catalogue_covers_every_pass_and_what_users_see():
     for shader in FRAME_SHADERS:
         assert f"glsl/{shader}" in files, shader
     assert {"glsl/common/hbao_pattern.glsl", "glsl/common/slices.glsl", "glsl/common/upsample.glsl",
-            "glsl/common/detail_weight.glsl", "glsl/common/view.glsl"} <= files
+            "glsl/common/detail_weight.glsl", "glsl/common/view.glsl", "glsl/common/slab.glsl",
+            "glsl/common/shading.glsl"} <= files
     assert len(GLSL) + len(UNIFORMS) >= 40 and len(PYTHON) >= 30
     ids = [m.id for m in GLSL + UNIFORMS + PYTHON]
     assert len(ids) == len(set(ids))
