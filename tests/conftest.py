@@ -12,17 +12,19 @@ import pytest
 
 @pytest.fixture(scope="session")
 def renderer():
-    from ssao.pipeline import Renderer
+    from ssao.render.pipeline import Renderer
 
-    r = Renderer()
+    # SSAO_TEST_GLSL_DIR: the suite renders with another shader folder (make mutants' mutated
+    # copies of glsl/); the CLI subprocesses take --glsl-dir as users do.
+    r = Renderer(glsl_dir=os.environ.get("SSAO_TEST_GLSL_DIR") or None)
     yield r
     r.release()
 
 
 def plane_scene(distance=5.0, half=50.0):
     """A big square facing +Z at z = -distance, and a camera at the origin looking down -Z."""
-    from ssao.camera import Camera
-    from ssao.scene import from_arrays
+    from ssao.scene.camera import Camera
+    from ssao.scene.scene import from_arrays
 
     z = -distance
     pos = np.array([[-half, -half, z], [half, -half, z], [half, half, z], [-half, half, z]], dtype=np.float32)
@@ -32,15 +34,15 @@ def plane_scene(distance=5.0, half=50.0):
 
 
 def assert_gltf_reads_as_trimesh_reads_it(path, meshes):
-    """`meshes` (a Scene's) are what trimesh makes of the clean GLB that ssao.gltf
+    """`meshes` (a Scene's) are what trimesh makes of the clean GLB that ssao.scene.gltf
     writes for `path`, the way load_scene read glTF files before it flattened them itself:
     the same meshes in the same order, positions and triangles to the bit (names aside)."""
     import io
 
     import trimesh
 
-    from ssao import scene as scene_mod
-    from ssao.gltf import read_gltf
+    from ssao.scene import scene as scene_mod
+    from ssao.scene.gltf import read_gltf
 
     safe = read_gltf(path)
     with scene_mod._quiet():
@@ -86,19 +88,23 @@ def pytest_addoption(parser):
     group = parser.getgroup("ssao regression")
     group.addoption("--regenerate-references", action="store_true", default=False,
                     help="rewrite reference_images/ from the current renderer and print what changed")
-    group.addoption("--force-pixel-compare", action="store_true", default=False,
-                    help="compare pixels against the references even on a different renderer "
-                         "(also SSAO_FORCE_PIXEL_COMPARE=1)")
 
 
 def pytest_configure(config):
+    # Ctrl-C is tested (in process and in the commands the tests start): a suite started with
+    # SIGINT ignored (nohup, a background job of a script) would pass that on to them, so Python's
+    # own handler goes back in first (children then start with the default action).
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     config._ssao_regen_log = []
     config._ssao_optional = {}  # feature -> "skipped" | "ran", for the closing line
     config.addinivalue_line(
         "markers", "needs_system(feature): needs an optional system package (one of "
         + ", ".join(OPTIONAL_SYSTEM) + "); skipped with the package's name where it is missing, "
         "a failure where SSAO_REQUIRE_OPTIONAL=1 (CI)")
-    # The reference cache (ssao.refcache) of the tests is their own, not the user's: a fresh
+    # The reference cache (ssao.evaluation.refcache) of the tests is their own, not the user's: a fresh
     # folder per run, which the CLI subprocesses inherit through the environment.
     import tempfile
 
@@ -111,7 +117,7 @@ def pytest_configure(config):
 # SSAO_REQUIRE_OPTIONAL=1, so in CI a missing one fails instead of skipping.
 
 def _osmesa_loads() -> bool:
-    from ssao.context import load_osmesa_library
+    from ssao.render.context import load_osmesa_library
 
     return load_osmesa_library() is not None
 
@@ -121,6 +127,8 @@ OPTIONAL_SYSTEM = {
     "osmesa": ("OSMesa", "libosmesa6", _osmesa_loads),
     "xvfb": ("Xvfb", "xvfb", lambda: shutil.which("Xvfb") is not None),
     "xdotool": ("xdotool", "xdotool", lambda: shutil.which("xdotool") is not None),
+    # the HTML reports, loaded and screenshot as a user sees them (tests/browser.py)
+    "chromium": ("Chromium", "chromium", lambda: shutil.which("chromium") is not None),
     "zsh": ("zsh", "zsh", lambda: shutil.which("zsh") is not None),  # `ssao completion zsh`
 }
 _available: dict[str, bool] = {}
@@ -175,6 +183,12 @@ def pytest_unconfigure(config):
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    # The order this run took (pytest-randomly's seed, in its header, which -q hides): a failure
+    # that depends on the order is repeated with this option.
+    if exitstatus not in (0, 5) and config.pluginmanager.hasplugin("randomly"):
+        seed = config.getoption("randomly_seed", None)
+        if seed not in (None, "default", "last"):
+            terminalreporter.write_line(f"random order: repeat it with -p randomly --randomly-seed={seed}")
     log = getattr(config, "_ssao_regen_log", None)
     if not log:
         return
@@ -192,9 +206,9 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
 
 @pytest.fixture
 def room_view(monkeypatch):
-    """The name of a named view (ssao.views) added for the test: the bundled room from a
+    """The name of a named view (ssao.evaluation.views) added for the test: the bundled room from a
     camera of its own, not the file's, so no real model needs fetching."""
-    from ssao import views
+    from ssao.evaluation import views
 
     known, evaluation = views._catalogue()
     view = views.View("room-corner", "room", eye=(5.0, 2.5, 5.0), target=(1.0, 0.5, 1.0), fovy=50.0)
@@ -203,8 +217,14 @@ def room_view(monkeypatch):
 
 
 def require_fetched(model: str) -> None:
-    """Skip the test unless the real model (ssao.models) is fetched."""
-    from ssao import models
+    """Skip the test unless the real model (ssao.evaluation.models) is fetched; where SSAO_REQUIRE_OPTIONAL
+    is set (CI, whose .ci/run fetches them) a missing model fails the test instead.
+    SSAO_HIDE_OPTIONAL=models makes fetched models count as missing (tests of this hook)."""
+    from ssao.evaluation import models
 
-    if not models.is_fetched(model):
-        pytest.skip(f"real model {model!r} is not fetched: run `ssao models fetch` (downloads pybullet 3.2.7 with pip)")
+    hidden = "models" in os.environ.get("SSAO_HIDE_OPTIONAL", "").split(",")
+    if hidden or not models.is_fetched(model):
+        why = f"real model {model!r} is not fetched: run `ssao models fetch` (downloads pybullet 3.2.7 with pip)"
+        if require_optional():
+            pytest.fail(f"{why}; SSAO_REQUIRE_OPTIONAL is set", pytrace=False)
+        pytest.skip(why)

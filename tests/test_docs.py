@@ -27,7 +27,8 @@ BLOCK_TIMEOUT_S = 120
 # never copied into a doc's scratch folder: the package sources would shadow the installed ssao
 _NOT_COPIED = {".git", ".venv", "out", "ssao", "cli", "build", "ssao.egg-info"}
 # flags of other tools that the docs' prose names
-OTHER_TOOLS_FLAGS = {"--nthreads", "--regenerate-references", "--host", "--port"}
+OTHER_TOOLS_FLAGS = {"--nthreads", "--regenerate-references", "--host", "--port",
+                     "--ssao-regenerate", "--randomly-seed"}  # pytest: ssao's plugin, pytest-randomly
 
 _collected = [collect(doc) for doc in DOCS]
 BLOCKS = [b for blocks, _ in _collected for b in blocks]
@@ -252,7 +253,7 @@ def test_a_failing_block_fails(tmp_path):
 
 
 def test_import_check_catches_a_renamed_function():
-    assert import_errors("from ssao.pipeline import Renderer, scene_camera\nimport ssao.metrics\n") == []
-    assert import_errors("from ssao.pipeline import Renderer, no_such_thing\n") == \
-        ["line 1: ssao.pipeline has no no_such_thing"]
+    assert import_errors("from ssao.render.pipeline import Renderer, scene_camera\nimport ssao.images.metrics\n") == []
+    assert import_errors("from ssao.render.pipeline import Renderer, no_such_thing\n") == \
+        ["line 1: ssao.render.pipeline has no no_such_thing"]
     assert "No module named" in import_errors("import ssao.no_such_module\n")[0]

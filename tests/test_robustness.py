@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ssao.gltf import limits, read_gltf
-from ssao.gltf.meshes import to_triangles
+from ssao.scene.gltf import limits, read_gltf
+from ssao.scene.gltf.meshes import to_triangles
 from ssao.errors import DriverError, UserError
-from ssao.gltf_writer import Mesh, Node, write_gltf
-from ssao.scene import load_scene
+from ssao.scene.gltf_writer import Mesh, Node, write_gltf
+from ssao.scene.scene import load_scene
 
 HERE = Path(__file__).resolve().parent
 CORPUS = HERE / "fuzz_corpus"
@@ -229,6 +229,29 @@ def test_obj_references_are_not_followed(tmp_path, opened):
     assert load_scene(obj).triangle_count == 1
     assert not [p for p in opened if "secret" in p]
 
+
+
+@pytest.mark.parametrize("w,h,says", [(20000, 100, "20000x100 pixels, over the limits"),
+                                      (70000, 70000, "claims more pixels than the limits allow")])
+def test_obj_texture_over_the_size_limit_is_refused_from_its_header(tmp_path, capsys, w, h, says):
+    """An OBJ's map_Kd whose PNG header is over the texture limits (one side over 16384; or
+    70000 x 70000, a 19 GB decode, over Pillow's own limit too) is refused before trimesh
+    decodes it: its material is left out with a warning, the geometry loads."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+           + chunk(b"IDAT", zlib.compress(b"\0" * 64)) + chunk(b"IEND", b""))
+    (tmp_path / "huge.png").write_bytes(png)
+    (tmp_path / "m.mtl").write_text("newmtl m\nKd 1 1 1\nmap_Kd huge.png\n")
+    obj = tmp_path / "tri.obj"
+    obj.write_text("mtllib m.mtl\nusemtl m\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
+    assert load_scene(obj).triangle_count == 1
+    err = capsys.readouterr().err
+    assert "huge.png" in err and says in err, err
 
 # --- 1. glTF safety: data URIs, sizes, indices, values -----------------------------------------
 
@@ -567,12 +590,12 @@ TECHNIQUE_PARAMETERS = [  # technique, flag, bad value, message fragment
 
 
 def _refused_before_gl(cli, monkeypatch, tmp_path, args, fragment):
-    import ssao.context
+    import ssao.render.context
 
     def no_gl(*a, **k):
         raise AssertionError("GL context created before the parameters were checked")
 
-    monkeypatch.setattr(ssao.context, "create_context", no_gl)
+    monkeypatch.setattr(ssao.render.context, "create_context", no_gl)
     rc, out, err = cli("render", "spheres", "-o", tmp_path / "x.png", *args)
     line = one_error_line(err)
     assert rc == 2 and fragment in line, line
@@ -614,9 +637,9 @@ def test_hostile_presets(cli, tmp_path, text, fragment):
 def test_size_beyond_max_texture_size(renderer):
     from dataclasses import replace
 
-    from ssao import pipeline
-    from ssao.scene import from_arrays
-    from ssao.settings import RenderSettings
+    from ssao.render import pipeline
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import RenderSettings
 
     scene = from_arrays(BOX_V, BOX_F)
     mts = renderer.max_texture_size
@@ -639,9 +662,9 @@ def test_size_beyond_max_texture_size(renderer):
 def test_size_beyond_memory_budget(renderer, monkeypatch):
     from dataclasses import replace
 
-    from ssao import pipeline
-    from ssao.scene import from_arrays
-    from ssao.settings import RenderSettings
+    from ssao.render import pipeline
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import RenderSettings
 
     monkeypatch.setattr(pipeline, "MEMORY_BUDGET_BYTES", 1 << 20)
     need = pipeline.estimate_bytes(1000, 1000, 1)
@@ -661,8 +684,8 @@ def test_size_beyond_memory_budget(renderer, monkeypatch):
 
 
 def test_unsupported_msaa(renderer):
-    from ssao.scene import from_arrays
-    from ssao.settings import MSAA_MODES, RenderSettings
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import MSAA_MODES, RenderSettings
 
     mode = next((m for m, n in MSAA_MODES.items() if n not in renderer.supported_samples()), None)
     if mode is None:
@@ -675,9 +698,9 @@ def test_unsupported_msaa(renderer):
 def test_degenerate_triangles_do_not_break_normals_or_ao(renderer, tmp_path):
     """Zero-area triangles (dropped by the loader; drawn as given through from_arrays) change
     nothing: the frames are bit-identical to the clean scene's, and finite."""
-    from ssao.camera import look_at as cam_look_at, Camera
-    from ssao.scene import from_arrays
-    from ssao.settings import RenderSettings
+    from ssao.scene.camera import look_at as cam_look_at, Camera
+    from ssao.scene.scene import from_arrays
+    from ssao.render.settings import RenderSettings
 
     floor_v = np.array([[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]], dtype=np.float32)
     v = np.concatenate([BOX_V - np.float32([0.5, 0, 0.5]), floor_v])
@@ -688,7 +711,7 @@ def test_degenerate_triangles_do_not_break_normals_or_ao(renderer, tmp_path):
                                  [n + 3, n + 3, 5]]])
     cam = Camera(pose=cam_look_at((2.5, 2.0, 3.0), (0.0, 0.4, 0.0)))
     settings = RenderSettings(width=96, height=72)
-    from ssao.pipeline import scene_camera
+    from ssao.render.pipeline import scene_camera
 
     frames = []
     for scene in (from_arrays(v, f), from_arrays(junk_v, junk_f)):
@@ -715,7 +738,7 @@ def leftovers(folder: Path) -> list[str]:
 @pytest.fixture(scope="module")
 def msaa_unsupported(renderer):
     """An MSAA mode this driver cannot do (8q on llvmpipe, whose maximum is 4)."""
-    from ssao.settings import MSAA_MODES
+    from ssao.render.settings import MSAA_MODES
 
     mode = next((m for m, n in MSAA_MODES.items() if n not in renderer.supported_samples()), None)
     if mode is None:
@@ -755,7 +778,7 @@ def test_output_equal_to_input_is_refused(cli, tmp_path):
     assert rc == 2 and "would overwrite input" in one_error_line(err)
     assert scene.read_bytes() == (CORPUS / "cube.glb").read_bytes()
     # diff: the diff image may not be one of the images compared
-    from ssao.images import write_image
+    from ssao.images.io import write_image
 
     a, b = tmp_path / "a.png", tmp_path / "b.png"
     write_image(a, np.zeros((4, 4, 3), np.float32))
@@ -767,7 +790,7 @@ def test_output_equal_to_input_is_refused(cli, tmp_path):
 
 
 def test_write_failure_midway_keeps_the_old_file(tmp_path, monkeypatch):
-    from ssao import images
+    from ssao.images import io as images
 
     out = tmp_path / "out.png"
     out.write_bytes(b"previous image")
@@ -801,6 +824,15 @@ def _gl_loaded(pid: int) -> bool:
         return False
 
 
+def _rendering(pid: int) -> bool:
+    """Whether llvmpipe's rasterizer threads run in the process: its context is made and the
+    frame's passes are being drawn."""
+    try:
+        return any(Path(t, "comm").read_text().startswith("llvmpipe-") for t in Path(f"/proc/{pid}/task").iterdir())
+    except OSError:
+        return False
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_signal_mid_render_leaves_no_partial_file(tmp_path, sig):
     out = tmp_path / "big.png"
@@ -808,15 +840,16 @@ def test_signal_mid_render_leaves_no_partial_file(tmp_path, sig):
     proc = subprocess.Popen([sys.executable, "-m", "ssao", "render", "nave", "-o", str(out), "--size", "1600x1200",
                              "--msaa", "4", "--directions", "16", "--steps", "16"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # once the GL library is mapped the scene is loaded and the render is under way
-    deadline = time.monotonic() + 30
-    while not _gl_loaded(proc.pid) and proc.poll() is None and time.monotonic() < deadline:
+    # once llvmpipe's threads run, the scene is loaded and the render is under way (a
+    # 1600x1200 frame with MSAA 4 takes seconds more)
+    deadline = time.monotonic() + 60
+    while not (_gl_loaded(proc.pid) and _rendering(proc.pid)) and proc.poll() is None \
+            and time.monotonic() < deadline:
         time.sleep(0.02)
-    time.sleep(0.5)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     if proc.returncode == 0:  # finished first: then the file is whole
-        from ssao.images import read_image
+        from ssao.images.io import read_image
 
         assert read_image(out).shape == (1200, 1600, 3)
     else:
@@ -855,7 +888,7 @@ def test_bad_input_is_one_error_line(tmp_path, args, code, fragment):
 
 
 def test_unsupported_msaa_on_the_command_line(tmp_path, msaa_unsupported):
-    from ssao.settings import MSAA_MODES
+    from ssao.render.settings import MSAA_MODES
 
     r = run_ssao("render", "spheres", "-o", "x.png", "--size", "32x24", "--msaa", msaa_unsupported, cwd=tmp_path)
     line = one_error_line(r.stderr)
@@ -874,7 +907,7 @@ def test_optional_commands_refuse_a_missing_scene(cli, tmp_path, command):
 
 
 def test_internal_error_exits_1_and_debug_shows_the_traceback(cli, tmp_path, monkeypatch):
-    from ssao import pipeline
+    from ssao.render import pipeline
 
     def boom(*a, **k):
         raise RuntimeError("simulated bug\nsecond line")
@@ -915,7 +948,7 @@ def no_gl_driver(monkeypatch):
     ("osmesa", ("libosmesa6",)),
 ])
 def test_missing_gl_driver_names_the_package(no_gl_driver, cli, tmp_path, backend, packages):
-    from ssao.context import create_context
+    from ssao.render.context import create_context
 
     with pytest.raises(DriverError) as info:
         create_context(backend)

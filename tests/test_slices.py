@@ -13,12 +13,12 @@ from conftest import plane_scene, run_cli
 from test_ao import _world_positions
 from slices_reference import bitmask as bitmask_ref
 from slices_reference import gtao as gtao_ref
-from ssao import constants
-from ssao.camera import Camera, look_at
+from ssao.render import constants
+from ssao.scene.camera import Camera, look_at
 from ssao.errors import UserError
-from ssao.pipeline import scene_camera
-from ssao.scene import from_arrays, load_scene
-from ssao.settings import DEFAULT_SLICE_CONTRAST, DEFAULT_SLICE_QUALITY, SLICE_QUALITIES, RenderSettings
+from ssao.render.pipeline import scene_camera
+from ssao.scene.scene import from_arrays, load_scene
+from ssao.render.settings import DEFAULT_SLICE_CONTRAST, DEFAULT_SLICE_QUALITY, SLICE_QUALITIES, RenderSettings
 
 ENGINES = ("gtao", "bitmask")
 SMALL = RenderSettings(width=160, height=120)
@@ -117,7 +117,7 @@ def pole_scene():
 
 def test_thin_pole_near_a_wall_darker_with_gtao_than_bitmask_and_bitmask_nearer_the_truth(renderer):
     pytest.importorskip("embreex")
-    from ssao.reference import reference_for
+    from ssao.evaluation.reference import reference_for
 
     scene = pole_scene()
     _, cam = scene_camera(scene, scene.camera)
@@ -288,7 +288,7 @@ def test_quality_names_levels_and_explicit_overrides():
 
 def test_thickness_default_is_a_fraction_of_the_radius():
     s = RenderSettings().with_overrides(technique="bitmask")
-    from ssao.settings import THICKNESS_FRACTION
+    from ssao.render.settings import THICKNESS_FRACTION
 
     assert constants.bitmask_thickness(s.gtao, 2.0) == pytest.approx(2.0 * THICKNESS_FRACTION)
     assert constants.bitmask_thickness(s.with_overrides(thickness_fraction=0.05).gtao, 2.0) == pytest.approx(0.1)
@@ -315,17 +315,33 @@ def test_cli_bad_input_is_one_error_line(tmp_path, args, msg):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_cli_render_writes_bent_normals(tmp_path):
-    from ssao.images import read_image
+def test_cli_render_writes_bent_normals(tmp_path, renderer):
+    """--bent-normal-out writes the frame's bent normals (raw in EXR, n*0.5+0.5 in PNG): the
+    Python API's for the same settings, not the plain normals, which they leave where occluded."""
+    from ssao.images.io import read_image
 
-    out, bent = tmp_path / "x.png", tmp_path / "bent.exr"
-    r = run_cli("render", "room", "--size", "48x36", "-o", out, "--technique", "bitmask", "--bent-normal-out", bent,
-                "--half-res")
-    assert r.returncode == 0, r.stderr
+    out, bent, png = tmp_path / "x.png", tmp_path / "bent.exr", tmp_path / "bent.png"
+    for path in (bent, png):
+        r = run_cli("render", "room", "--size", "48x36", "-o", out, "--technique", "bitmask", "--bent-normal-out",
+                    path, "--half-res")
+        assert r.returncode == 0, r.stderr
     b = read_image(bent)
     assert b.shape == (36, 48, 3)
     n = np.linalg.norm(b, axis=-1)
     assert ((np.abs(n - 1) < 1e-3) | (n == 0)).all() and (n > 0).mean() > 0.5
+    scene, cam = scene_camera(load_scene("room"))
+    f = renderer.render(scene, cam, RenderSettings(width=48, height=36).with_overrides(technique="bitmask",
+                                                                                       half_res=True),
+                        bent_normals=True)
+    assert np.array_equal(b, f.bent_normal)
+    fg = f.depth > 0
+    want = np.where(fg[..., None], np.rint(np.clip(f.bent_normal * 0.5 + 0.5, 0, 1) * 255) / 255, 0)
+    assert np.abs(read_image(png) - want).max() < 1e-6
+    occluded = fg & (f.ao < np.percentile(f.ao[fg], 5))  # the darkest twentieth
+    assert occluded.sum() > 10
+    # where the AO is dark the bent normal leans off the surface normal, by degrees on average
+    cos = np.sum(b * f.normal / np.linalg.norm(f.normal, axis=-1, keepdims=True).clip(1e-6), -1)
+    assert np.degrees(np.arccos(np.clip(cos[occluded], -1, 1))).mean() > 5
 
 
 def test_dual_layer_hook_takes_the_backs_from_a_second_depth_layer(renderer):
@@ -334,8 +350,8 @@ def test_dual_layer_hook_takes_the_backs_from_a_second_depth_layer(renderer):
     infinitely deep, as gtao) and the thickness where there is none (0: the plain bitmask)."""
     import moderngl
 
-    from ssao.bench import KernelPair
-    from ssao.passes.common import draw_fullscreen, fullscreen_spec
+    from ssao.apps.bench import KernelPair
+    from ssao.render.passes.common import draw_fullscreen, fullscreen_spec
 
     scene, cam = scene_camera(load_scene("room"))
     # No guard band: the hook's pass runs on the frame's own buffers alone.
