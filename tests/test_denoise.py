@@ -118,9 +118,11 @@ def test_detail_reduces_noise_on_a_plane(renderer, tilt):
         assert sd_bil > 1.5 * sd_det, (sd_bil, sd_det)
 
 
-@pytest.mark.parametrize("half_res,power,sharpness", [(False, 8.0, 40.0), (True, 8.0, 40.0), (False, 0.0, 2000.0),
-                                                      (True, 0.0, 2000.0)],
-                         ids=["full", "half", "full-plane-only", "half-plane-only"])
+# 8 takes the shaders' power-of-two path (the squared cosine squared, DETAIL_POW2), 12 the log2
+# and exp2 of any other power, 0 the plane term alone.
+@pytest.mark.parametrize("half_res,power,sharpness", [(False, 8.0, 40.0), (True, 8.0, 40.0), (False, 12.0, 40.0),
+                                                      (True, 12.0, 40.0), (False, 0.0, 2000.0), (True, 0.0, 2000.0)],
+                         ids=["full", "half", "full-power-12", "half-power-12", "full-plane-only", "half-plane-only"])
 def test_detail_matches_numpy_restatement(renderer, half_res, power, sharpness):
     scene, cam = scene_camera(load_scene("room"))
     w, h = 64, 48
