@@ -47,8 +47,10 @@ def _table() -> np.ndarray:
 
 
 def _index(linear: np.ndarray) -> np.ndarray:
-    x = np.nan_to_num(np.asarray(linear, dtype=np.float32), nan=0.0)
-    np.clip(x, 0.0, 1.0, out=x)
+    # fmax/fmin, not nan_to_num and clip: NaN to 0 and +-inf to 1 / 0 in two passes (nan_to_num
+    # alone took five, half of a 640x480 picture's encode); the same indices.
+    x = np.fmax(np.asarray(linear, dtype=np.float32), np.float32(0.0))
+    np.fmin(x, np.float32(1.0), out=x)
     x += np.float32(0.0)  # -0.0 to +0.0: its sign bit would index past the table
     return x.view(np.uint32) >> _DROP
 
