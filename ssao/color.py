@@ -75,13 +75,19 @@ def quantize8(values: np.ndarray) -> np.ndarray:
 _TABLE8: np.ndarray | None = None
 
 
-def encode_srgb8(linear: np.ndarray) -> np.ndarray:
-    """quantize8(encode_srgb(linear)), the same bytes, by one look-up in a table of them
-    (a 1600x1200 picture: no float64 pass)."""
+def srgb8_table() -> np.ndarray:
+    """encode_srgb8's table (uint8): entry i is the byte of the values whose float32 bits,
+    after NaN -> 0 and a clip to [0, 1], shifted right by 12 are i (ssao view's GPU encode)."""
     global _TABLE8
     if _TABLE8 is None:
         _TABLE8 = quantize8(_table())
-    return _TABLE8[_index(linear)]
+    return _TABLE8
+
+
+def encode_srgb8(linear: np.ndarray) -> np.ndarray:
+    """quantize8(encode_srgb(linear)), the same bytes, by one look-up in a table of them
+    (a 1600x1200 picture: no float64 pass)."""
+    return srgb8_table()[_index(linear)]
 
 
 @dataclass(frozen=True)

@@ -441,6 +441,12 @@ class Renderer:
             # The peel stores back faces' depths negated (glsl/scene3d.frag); normal2's w has the facing.
             frame.depth2, frame.normal2 = np.abs(img(t["fbo_peel"], 0, 1)), img(t["fbo_peel"], 1, 4)
 
+    def picture_texture(self):
+        """The last frame's composite target, in this Renderer's context: linear RGB x AO in
+        RGB, the AO in A, float32, bottom row first, the requested size (the crop). What
+        Frame.color and Frame.ao are read from; valid until the next render."""
+        return self._targets.get("out_color")
+
     def make_current(self) -> None:
         """Make this Renderer's context current: creating or releasing another context
         (a second Renderer, say) leaves a different one, or none, current."""

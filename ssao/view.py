@@ -2,9 +2,10 @@
 as a live window.
 
 The window holds a GL 4.5 core context (glfw); the `Renderer` of `ssao render` draws into its
-own targets in that context, the frame is read back and quantized exactly as the PNG that
-`ssao render` writes, and those pixels are drawn 1:1 into the left of the window, so the view
-shows what `ssao render` writes with the same flags. Dear ImGui (imgui-bundle, with its GLFW
+own targets in that context, its picture is quantized exactly as the PNG that `ssao render`
+writes (on the GPU, by the same table, where the picture is opaque; a transparent background
+or a debug view is read back and quantized as the PNG is), and those pixels are drawn 1:1
+into the left of the window, so the view shows what `ssao render` writes with the same flags. Dear ImGui (imgui-bundle, with its GLFW
 and OpenGL 3 backends) draws the control panel on the right.
 
 While the camera moves, a frame slower than 10 fps is previewed at a lower size and refined
@@ -176,6 +177,29 @@ void main() {
 """
 
 
+# The PNG's bytes of an opaque picture on the GPU: ssao.color.encode_srgb8's table, looked up
+# by the same index (the float32's bits less the 12 lowest, after NaN -> 0 and a clip to
+# [0, 1]), in integer arithmetic so that no float rule of the compiler can change it. Texel
+# q (top row first) is the composite's texel of row H-1-q.y (bottom row first), as the read-back flips it.
+_ENCODE_FS = """#version 450 core
+uniform sampler2D u_picture;  // the composite: linear RGB x AO, bottom row first
+uniform sampler2D u_table;    // the 8-bit sRGB table, 512 entries a row
+layout(location = 0) out vec4 o_color;
+float encode(float x) {
+    uint b = floatBitsToUint(x);
+    // NaN and anything negative (-0 and -inf too) -> 0; above 1.0 (+inf too) -> 1.0
+    b = ((b & 0x7fffffffu) > 0x7f800000u || (b & 0x80000000u) != 0u) ? 0u : min(b, 0x3f800000u);
+    uint i = b >> 12;
+    return texelFetch(u_table, ivec2(i & 511u, i >> 9), 0).r;
+}
+void main() {
+    ivec2 q = ivec2(gl_FragCoord.xy);
+    vec3 c = texelFetch(u_picture, ivec2(q.x, textureSize(u_picture, 0).y - 1 - q.y), 0).rgb;
+    o_color = vec4(encode(c.r), encode(c.g), encode(c.b), 1.0);
+}
+"""
+
+
 class Display:
     """The 8-bit view image as a texture and the program that draws it into the window."""
 
@@ -184,21 +208,49 @@ class Display:
         self.prog = ctx.program(vertex_shader=_BLIT_VS, fragment_shader=_BLIT_FS)
         self.vao = ctx.vertex_array(self.prog, [])
         self.tex = None
-        self.pixels = None  # what the texture holds (H x W x C uint8)
+        self.fbo = None      # over tex, for encode()
+        self.encoder = None  # (program, vertex array, table texture), made on first use
 
-    def upload(self, pixels: np.ndarray, smooth: bool) -> None:
+    def _texture(self, w: int, h: int, c: int, smooth: bool) -> None:
         import moderngl
 
-        h, w, c = pixels.shape
         if self.tex is None or self.tex.size != (w, h) or self.tex.components != c:
-            if self.tex is not None:
-                self.tex.release()
+            self._release_texture()
             self.tex = self.ctx.texture((w, h), c, dtype="f1", alignment=1)
             if c == 1:
                 self.tex.swizzle = "RRR1"
         self.tex.filter = (moderngl.LINEAR, moderngl.LINEAR) if smooth else (moderngl.NEAREST, moderngl.NEAREST)
+
+    def upload(self, pixels: np.ndarray, smooth: bool) -> None:
+        """Show `pixels` (H x W x C uint8, top row first)."""
+        h, w, c = pixels.shape
+        self._texture(w, h, c, smooth)
         self.tex.write(np.ascontiguousarray(pixels).tobytes())
-        self.pixels = pixels
+
+    def encode(self, picture, smooth: bool) -> None:
+        """Show the opaque composite texture `picture` (Renderer.picture_texture) as its PNG's
+        bytes, without reading it back: the same pixels as upload(png_pixels(main_image(...)))."""
+        if self.encoder is None:
+            from .color import srgb8_table
+
+            table = srgb8_table()
+            rows = -(-table.size // 512)
+            lut = self.ctx.texture((512, rows), 1, np.pad(table, (0, rows * 512 - table.size)).tobytes(),
+                                   dtype="f1", alignment=1)
+            prog = self.ctx.program(vertex_shader=_BLIT_VS, fragment_shader=_ENCODE_FS)
+            self.encoder = (prog, self.ctx.vertex_array(prog, []), lut)
+        prog, vao, lut = self.encoder
+        w, h = picture.size
+        self._texture(w, h, 4, smooth)
+        if self.fbo is None:
+            self.fbo = self.ctx.framebuffer([self.tex])
+        self.fbo.use()
+        self.ctx.viewport = (0, 0, w, h)
+        picture.use(0)
+        lut.use(1)
+        prog["u_picture"].value = 0
+        prog["u_table"].value = 1
+        vao.render(vertices=3)
 
     def draw(self, fb_height: int, size: tuple[int, int]) -> None:
         if self.tex is None:
@@ -211,11 +263,17 @@ class Display:
         self.prog["u_size"].value = (float(w), float(h))
         self.vao.render(vertices=3)
 
-    def release(self) -> None:
-        for obj in (self.tex, self.vao, self.prog):
+    def _release_texture(self) -> None:
+        for obj in (self.fbo, self.tex):
             if obj is not None:
                 obj.release()
-        self.tex = None
+        self.tex = self.fbo = None
+
+    def release(self) -> None:
+        self._release_texture()
+        for obj in (self.vao, self.prog, *(self.encoder or ())):
+            obj.release()
+        self.encoder = None
 
 
 class ViewApp:
@@ -382,23 +440,29 @@ class ViewApp:
         print(text, flush=True)
 
     # --- rendering -----------------------------------------------------------------------
-    def render(self, settings, preview: bool):
-        """Render, show and (full frames) keep the frame. Returns the frame or None. Only the
-        picture is read back (what the view shows and a screenshot saves) unless a debug view
-        asks for the frame's other images."""
+    def render(self, settings, preview: bool, read_back: bool = False):
+        """Render, show and (full frames) keep the frame. Returns the frame or None. An opaque
+        picture is shown from the GPU and nothing is read back (Frame.color stays None) unless
+        `read_back` (a screenshot); else the picture alone (what the view shows and a screenshot
+        saves), or everything where a debug view asks for the frame's other images."""
         from .images import png_pixels
         from .outputs import main_image
 
         key = self.key(settings)
         t0 = time.perf_counter()
         captured = io.StringIO()
+        on_gpu = not (read_back or settings.debug_view or settings.background_color.transparent)
+        smooth = preview or self.view_size != self.settings.size
         try:
             scene, camera = self.scene_and_camera()  # UserError: e.g. moved behind the camera
             with contextlib.redirect_stderr(captured):
                 # The picture alone, without the frame's other images (a debug view reads them).
-                frame = self.renderer.render(scene, camera, settings,
-                                             read_back=True if settings.debug_view else "color")
-            pixels = png_pixels(main_image(frame, settings))
+                frame = self.renderer.render(scene, camera, settings, read_back=(
+                    False if on_gpu else True if settings.debug_view else "color"))
+            if on_gpu:
+                self.display.encode(self.renderer.picture_texture(), smooth)
+            else:
+                pixels = png_pixels(main_image(frame, settings))
         except UserError as exc:
             self.failed_key = key
             self.fail(str(exc), "render")
@@ -412,9 +476,8 @@ class ViewApp:
                 if line not in self.warned:
                     self.warned.add(line)
                     print(line, file=sys.stderr, flush=True)
-        if pixels.ndim == 2:
-            pixels = pixels[:, :, None]
-        self.display.upload(pixels, smooth=preview or self.view_size != self.settings.size)
+        if not on_gpu:
+            self.display.upload(pixels if pixels.ndim == 3 else pixels[:, :, None], smooth)
         seconds = time.perf_counter() - t0
         self.render_times = [t for t in self.render_times if t0 - t < 1.0] + [t0]
         self.renders += 1
@@ -496,10 +559,11 @@ class ViewApp:
 
     def full_frame(self):
         """The frame at full settings for the current camera, rendered now if the last one
-        was a preview or is stale."""
-        if self.frame is not None and self.frame_key == self.key(self.settings):
+        was a preview, is stale or was shown from the GPU alone (the same pixels: renders are
+        deterministic)."""
+        if self.frame is not None and self.frame_key == self.key(self.settings) and self.frame.color is not None:
             return self.frame
-        return self.render(self.settings, preview=False)
+        return self.render(self.settings, preview=False, read_back=True)  # bit for bit what was shown
 
     # --- window and input ----------------------------------------------------------------
     def _open_window(self):
