@@ -7,7 +7,9 @@ from ..shaders import ProgramSpec
 from .blur import pow2_define
 from .common import draw_fullscreen, fullscreen_spec, origin_uniforms
 
-BLOCK = 8  # composite_half.comp's work group: 8 x 8 AO texels, 16 x 16 pixels
+# composite_half.comp's work group in AO texels (each 2 x 2 pixels): rows 64 texels long read
+# along the images' rows; on llvmpipe the composite takes 0.71-0.76x of 8 x 8's time, the same output
+BLOCK = (64, 4)
 USE_COMPUTE = True  # the half-res detail composite as composite_half.comp where it applies
 
 
@@ -77,6 +79,6 @@ def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid
     prog = lib.set_uniforms(spec, values)
     out.bind_to_image(0, read=False, write=True)
     x, y, w, h = region
-    groups = (-(-((w + 1) // 2) // BLOCK), -(-((h + 1) // 2) // BLOCK))
+    groups = (-(-((w + 1) // 2) // BLOCK[0]), -(-((h + 1) // 2) // BLOCK[1]))
     prog.run(*groups)
     lib.ctx.memory_barrier()
