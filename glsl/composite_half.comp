@@ -10,7 +10,7 @@
 // (u_image_origin, u_out_origin: where their texel 0 lies).
 // Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl),
 // GBUFFER_GRID (the AO texels' normals from the AO-resolution G-buffer, u_grid_normal).
-layout(local_size_x = 64, local_size_y = 4) in;  // ssao/passes/composite.py's BLOCK
+layout(local_size_x = 64, local_size_y = 1) in;  // ssao/passes/composite.py's BLOCK
 #include "common/view.glsl"
 #include "common/detail_weight.glsl"
 #include "common/upsample.glsl"

@@ -7,9 +7,9 @@ from ..shaders import ProgramSpec
 from .blur import pow2_define
 from .common import draw_fullscreen, fullscreen_spec, origin_uniforms
 
-# composite_half.comp's work group in AO texels (each 2 x 2 pixels): rows 64 texels long read
-# along the images' rows; on llvmpipe the composite takes 0.71-0.76x of 8 x 8's time, the same output
-BLOCK = (64, 4)
+# composite_half.comp's work group in AO texels (each 2 x 2 pixels): one row 64 texels long, read
+# along the images' rows; on llvmpipe the composite takes about 0.7x of 8 x 8's time, the same output
+BLOCK = (64, 1)
 USE_COMPUTE = True  # the half-res detail composite as composite_half.comp where it applies
 
 
