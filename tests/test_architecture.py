@@ -87,6 +87,20 @@ def test_imports_run_down_the_rooms():
     assert not upward, "\n".join(upward)
 
 
+def test_every_import_names_a_module_that_exists():
+    """Function-level imports too, which importing the package does not run: a relative import
+    left pointing at a module's old room fails here, not in the middle of a view."""
+    def exists(t):  # ssao.cli is the top-level cli/ folder (pyproject's package-dir)
+        if t == "ssao.cli" or t.startswith("ssao.cli."):
+            rel = Path("cli", *t.split(".")[2:])
+            return (REPO / rel).with_suffix(".py").exists() or (REPO / rel / "__init__.py").exists()
+        return t in MODULES
+
+    missing = sorted(f"{n} imports {t}" for n, ts in GRAPH.items() for t in ts
+                     if t.startswith("ssao") and not exists(t))
+    assert not missing, "\n".join(missing)
+
+
 def test_nothing_in_ssao_imports_the_command_line():
     bad = sorted(f"{n} imports {t}" for n, ts in GRAPH.items() if n != "ssao.__main__"
                  for t in ts if t == "ssao.cli" or t.startswith(("ssao.cli.", "cli")))

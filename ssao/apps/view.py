@@ -232,7 +232,7 @@ class Display:
         """Show the opaque composite texture `picture` (Renderer.picture_texture) as its PNG's
         bytes, without reading it back: the same pixels as upload(png_pixels(main_image(...)))."""
         if self.encoder is None:
-            from .color import srgb8_table
+            from ..images.color import srgb8_table
 
             table = srgb8_table()
             rows = -(-table.size // 512)
