@@ -90,3 +90,22 @@ def install() -> None:
     # under their old names (ssao.passes.blur beside ssao.render.passes.blur)
     if not any(isinstance(f, _Aliases) for f in sys.meta_path):
         sys.meta_path.insert(0, _Aliases())
+
+
+def forwarding_getattr(package: str, module: str, submodules):
+    """A module `__getattr__` for the room `package`, which was the module `package.module`
+    before the rooms: the old module's names are answered from `package.module`, imported only
+    when one is asked for, so the room's other modules stay cheap to import."""
+    subs = frozenset(submodules)
+
+    def __getattr__(name: str):
+        if name.startswith("__") or name in subs:  # a submodule not imported yet: import's to find
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        try:
+            value = getattr(importlib.import_module(f"{package}.{module}"), name)
+        except AttributeError:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}") from None
+        setattr(sys.modules[package], name, value)
+        return value
+
+    return __getattr__

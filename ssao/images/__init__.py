@@ -8,17 +8,6 @@ Depends on nothing of ssao but errors: every other room writes and compares imag
 """
 from __future__ import annotations
 
+from .._moved import forwarding_getattr
 
-import importlib
-
-_MODULES = frozenset(['io', 'imagediff', 'metrics', 'regression', 'report', 'outputs', 'color'])
-
-
-def __getattr__(name: str):
-    # the names of the module this room was before the rooms: its io module answers them,
-    # imported only when one is asked for, so the room's other modules stay cheap to import
-    if name.startswith("__") or name in _MODULES:  # a submodule not imported yet: import's to find
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.io"), name)
-    globals()[name] = value
-    return value
+__getattr__ = forwarding_getattr(__name__, 'io', ['io', 'imagediff', 'metrics', 'regression', 'report', 'outputs', 'color'])

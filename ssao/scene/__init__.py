@@ -8,17 +8,6 @@ Depends on errors alone; no GL.
 """
 from __future__ import annotations
 
+from .._moved import forwarding_getattr
 
-import importlib
-
-_MODULES = frozenset(['scene', 'camera', 'materials', 'tangents', 'info', 'gltf_writer', 'gltf'])
-
-
-def __getattr__(name: str):
-    # the names of the module this room was before the rooms: its scene module answers them,
-    # imported only when one is asked for, so the room's other modules stay cheap to import
-    if name.startswith("__") or name in _MODULES:  # a submodule not imported yet: import's to find
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.scene"), name)
-    globals()[name] = value
-    return value
+__getattr__ = forwarding_getattr(__name__, 'scene', ['scene', 'camera', 'materials', 'tangents', 'info', 'gltf_writer', 'gltf'])
