@@ -234,20 +234,19 @@ class Renderer:
         # of what is kept (llvmpipe clears every byte it allocates)
         t["out_color"] = ctx.texture(out_size, 4, dtype="f4")
         t["fbo_out"] = ctx.framebuffer([t["out_color"]])
+
+        def depth_normal(at, depth_key, normal_key, name):  # one sample a pixel, filtered as depth
+            t[depth_key] = ctx.texture(at, 1, dtype="f4")
+            t[normal_key] = ctx.texture(at, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
+            for k in (depth_key, normal_key):
+                t[k].filter = t["depth"].filter
+            t[f"zbuf_{name}"] = ctx.depth_renderbuffer(at)
+            t[f"fbo_{name}"] = ctx.framebuffer([t[depth_key], t[normal_key]], t[f"zbuf_{name}"])
+
         if layers > 1:  # the peeled layer: one sample a pixel, as the AO reads the first
-            t["depth2"] = ctx.texture(size, 1, dtype="f4")
-            t["normal2"] = ctx.texture(size, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
-            for k in ("depth2", "normal2"):
-                t[k].filter = t["depth"].filter
-            t["zbuf_peel"] = ctx.depth_renderbuffer(size)
-            t["fbo_peel"] = ctx.framebuffer([t["depth2"], t["normal2"]], t["zbuf_peel"])
+            depth_normal(size, "depth2", "normal2", "peel")
         if grid:  # the AO-resolution G-buffer: texel c the surface at pixel 2c of the guard band's image
-            t["grid_depth"] = ctx.texture(grid, 1, dtype="f4")
-            t["grid_normal"] = ctx.texture(grid, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
-            for k in ("grid_depth", "grid_normal"):
-                t[k].filter = t["depth"].filter
-            t["zbuf_grid"] = ctx.depth_renderbuffer(grid)
-            t["fbo_grid"] = ctx.framebuffer([t["grid_depth"], t["grid_normal"]], t["zbuf_grid"])
+            depth_normal(grid, "grid_depth", "grid_normal", "grid")
         self._targets, self._target_key = t, key
         return t
 
