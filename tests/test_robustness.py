@@ -227,7 +227,9 @@ def test_obj_references_are_not_followed(tmp_path, opened):
                    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     opened.clear()
     assert load_scene(obj).triangle_count == 1
-    assert not [p for p in opened if "secret" in p]
+    # by name: a bare "secret" substring also matched Python's own secrets module, which the
+    # first load of a process imports (the test failed when its file ran alone, in file order)
+    assert not [p for p in opened if Path(p).name in ("secret.mtl", "secret.png")]
 
 
 
