@@ -16,7 +16,7 @@ files; killed names the first failing test.
 
 The working tree is never touched: the copy (files git tracks or would, with the package's
 folders linked as the editable install maps them) is in a temporary folder, imported through
-PYTHONPATH. The copy's baseline must pass before any mutant runs. Results go to
+PYTHONPATH. The copy's baseline must pass before any mutant runs (for Python mutants: make test's files, and each mutant's own files alone). Results go to
 out/mutants/<set>[-128].json; `--splice` writes the tables into reference_images/README.md and
 tests/README.md."""
 from __future__ import annotations
@@ -175,6 +175,14 @@ def run_set(which: str, only: set | None, width: int | None, out_json: Path, fir
             if rc != 0:
                 raise SystemExit(f"the unmutated copy fails make test's files: {out[-1500:]}")
             print(f"baseline: make test's files pass in the copy ({secs:.0f} s)", flush=True)
+            # each mutant's own files run alone first: they must pass alone unmutated too, or a
+            # failure of their own (an order dependence) would count as a kill
+            for tests in sorted({m.tests for m in mutants if m.tests}):
+                rc, out, secs = _pytest(copy, ["-x", *tests], env, 1800)
+                if rc != 0:
+                    raise SystemExit(f"the unmutated copy fails {' '.join(tests)} run alone: "
+                                     f"{_first_failure(out) or out[-1500:]}")
+            print("baseline: each mutant's own test files pass alone in the copy", flush=True)
         for i, m in enumerate(mutants, 1):
             original = apply(copy, m)
             try:
