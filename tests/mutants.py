@@ -16,9 +16,9 @@ files; killed names the first failing test.
 
 The working tree is never touched: the copy (files git tracks or would, with the package's
 folders linked as the editable install maps them) is in a temporary folder, imported through
-PYTHONPATH. The copy's baseline must pass before any mutant runs (for Python mutants: make test's files, and each mutant's own files alone). Results go to
-out/mutants/<set>[-128].json; `--splice` writes the tables into reference_images/README.md and
-tests/README.md."""
+PYTHONPATH. The copy's baseline must pass before any mutant runs (for Python mutants: make
+test's files, and each mutant's own files alone). Results go to out/mutants/<set>[-128].json;
+`--splice` writes the tables into reference_images/README.md and tests/README.md."""
 from __future__ import annotations
 
 import argparse
