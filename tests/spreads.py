@@ -9,7 +9,10 @@ per case and variant goes to reference_images/spread.json (what tolerance mode a
 ssao.images.regression), its summary to reference_images/README.md, and the envelope over all cases
 to ssao/images/spread_envelope.json (the pytest plugin's default for other projects).
 
-    python tests/spreads.py [--variants NAME,...] [--no-other-mesa] [--jobs 1]
+The pictures of tests/test_sample_models.py (colour with AO, `ssao render` as a user runs it) are
+measured the same way against tests/fixtures/shading/references/, into the spread.json there.
+
+    python tests/spreads.py [--variants NAME,...] [--suites regression,shading] [--no-other-mesa]
 
 The references must be this machine's renders: the reference variant is checked to match them
 exactly first (else: `make references`)."""
@@ -126,9 +129,44 @@ def fetch_other_mesa(cache: Path) -> Path | None:
 
 # --- rendering -----------------------------------------------------------------------------------
 
-def worker(out: Path) -> None:
-    """Render every case here (this process's environment picks the renderer) to `out`: an
-    npz of uint8 levels per case, and the renderer's identity."""
+SHADING = HERE / "fixtures" / "shading"
+SHADING_SPREAD_FILE = SHADING / "references" / "spread.json"
+SHADING_PREFIX = "shading--"  # a shading picture's key in a worker's npz
+
+
+def shading_renders() -> list[str]:
+    return list(json.loads((SHADING / "models.json").read_text())["renders"])
+
+
+def shading_reference(name: str) -> np.ndarray:
+    """A shading reference picture as 8-bit levels, HxWxC."""
+    from ssao.images import io as images
+
+    return np.rint(images.read_image(SHADING / "references" / f"{name}.png") * 255.0).astype(np.int16)
+
+
+def render_shading(folder: Path) -> dict:
+    """Every picture of tests/test_sample_models.py, made as the test makes it (`ssao render`,
+    in this process), as uint8 levels HxWxC."""
+    sys.path.insert(0, str(SHADING))
+    from make_models import render_argv
+
+    from ssao.cli.main import main as ssao_main
+    from ssao.images import io as images
+
+    levels = {}
+    for name in shading_renders():
+        png = folder / f"shading-{name}.png"
+        rc = ssao_main(render_argv(name, str(png)))
+        if rc != 0:
+            raise RuntimeError(f"ssao render for the shading picture {name} exited {rc}")
+        levels[SHADING_PREFIX + name] = np.rint(images.read_image(png) * 255.0).astype(np.uint8)
+    return levels
+
+
+def worker(out: Path, suites: list[str]) -> None:
+    """Render every case of `suites` here (this process's environment picks the renderer) to
+    `out`: an npz of uint8 levels per case, and the renderer's identity."""
     from test_regression import CASES, missing_feature, render_case
 
     from ssao.images import regression
@@ -138,7 +176,7 @@ def worker(out: Path) -> None:
     try:
         ident = regression.renderer_identity(r.ctx)
         levels, skipped = {}, {}
-        for case in CASES:
+        for case in CASES if "regression" in suites else ():
             why = missing_feature(r, case)
             if why:
                 skipped[case.id] = why
@@ -146,16 +184,19 @@ def worker(out: Path) -> None:
             levels[case.id] = np.rint(render_case(r, case)[:, :, 0] * 255.0).astype(np.uint8)
     finally:
         r.release()
+    if "shading" in suites:
+        levels.update(render_shading(out.parent))
     np.savez_compressed(out, **levels)
     out.with_suffix(".json").write_text(json.dumps({"renderer": ident, "skipped": skipped}))
 
 
-def run_variant(name: str, env: dict, folder: Path) -> tuple[dict, dict] | None:
+def run_variant(name: str, env: dict, folder: Path, suites: list[str]) -> tuple[dict, dict] | None:
     out = folder / f"{name}.npz"
     e = {k: v for k, v in os.environ.items() if k not in ("LP_NATIVE_VECTOR_WIDTH", "GALLIUM_OVERRIDE_CPU_CAPS")}
     e.update(env)
     t0 = time.perf_counter()
-    r = subprocess.run(["nice", "-n", "10", sys.executable, str(Path(__file__).resolve()), "--worker", str(out)],
+    r = subprocess.run(["nice", "-n", "10", sys.executable, str(Path(__file__).resolve()), "--worker", str(out),
+                        "--suites", ",".join(suites)],
                        env=e, capture_output=True, text=True, cwd=REPO)
     if r.returncode != 0:
         print(f"{name}: failed ({r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode})",
@@ -205,20 +246,40 @@ def summary_markdown(table, order) -> str:
     return "\n".join(lines)
 
 
+def load_suites(names: list[str]) -> dict:
+    """suite -> (its references as int16 levels HxWxC keyed as the worker keys them, its spread
+    file, its README)."""
+    from test_regression import CASES, SPREAD_FILE, read_reference
+
+    out = {}
+    if "regression" in names:
+        refs = {c.id: np.rint(read_reference(c.reference_path)[:, :, :1] * 255.0).astype(np.int16) for c in CASES
+                if c.reference_path.exists()}
+        out["regression"] = (refs, SPREAD_FILE, SPREAD_FILE.parent / "README.md")
+    if "shading" in names:
+        refs = {SHADING_PREFIX + n: shading_reference(n) for n in shading_renders()}
+        out["shading"] = (refs, SHADING_SPREAD_FILE, SHADING / "README.md")
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--worker", type=Path, help=argparse.SUPPRESS)
     p.add_argument("--variants", help="only these variants (comma-separated names)")
+    p.add_argument("--suites", default="regression,shading",
+                   help="which references to measure: regression (reference_images/), shading "
+                        "(tests/fixtures/shading/references/), or both (the default)")
     p.add_argument("--no-other-mesa", action="store_true", help="do not fetch Debian backports' Mesa")
     p.add_argument("--cache", type=Path, default=Path(os.environ.get("SSAO_CACHE_DIR", Path.home() / ".cache/ssao")),
                    help="where the other Mesa is unpacked (default: ~/.cache/ssao)")
     p.add_argument("--keep", type=Path, help="keep the renders (npz per variant) in this folder")
     args = p.parse_args(argv)
+    suite_names = [n.strip() for n in args.suites.split(",") if n.strip()]
+    if not suite_names or any(n not in ("regression", "shading") for n in suite_names):
+        p.error(f"--suites: regression, shading or both, not {args.suites!r}")
     if args.worker:
-        worker(args.worker)
+        worker(args.worker, suite_names)
         return 0
-
-    from test_regression import CASES, SPREAD_FILE, read_reference
 
     from ssao.images import regression
     from ssao.images.io import write_text
@@ -230,61 +291,78 @@ def main(argv=None) -> int:
     unknown = [n for n in names if n not in all_variants]
     if unknown:
         p.error(f"unknown variant(s) {', '.join(unknown)} (known: {', '.join(all_variants)})")
-    refs = {c.id: np.rint(read_reference(c.reference_path)[:, :, 0] * 255.0).astype(np.int16) for c in CASES
-            if c.reference_path.exists()}
+    suites = load_suites(suite_names)
     folder = args.keep or Path(tempfile.mkdtemp(prefix="ssao-spreads-"))
     folder.mkdir(parents=True, exist_ok=True)
-    # A run of some variants only keeps the others' measurements.
-    old = SpreadTable.load(SPREAD_FILE) if args.variants else None
-    table = SpreadTable(variants={}, cases={}, about={})
-    if old is not None:
-        table.variants = {n: v for n, v in old.variants.items() if n not in names}
-        table.cases = {cid: {n: s for n, s in per.items() if n not in names} for cid, per in old.cases.items()}
-    recorded = regression.read_json(SPREAD_FILE.parent / regression.RENDERER_FILE)
+    tables, recorded = {}, {}
+    for suite, (_, spread_file, _) in suites.items():
+        # A run of some variants only keeps the others' measurements.
+        old = SpreadTable.load(spread_file) if args.variants else None
+        t = SpreadTable(variants={}, cases={}, about={})
+        if old is not None:
+            t.variants = {n: v for n, v in old.variants.items() if n not in names}
+            t.cases = {cid: {n: s for n, s in per.items() if n not in names} for cid, per in old.cases.items()}
+        tables[suite] = t
+        recorded[suite] = regression.read_json(spread_file.parent / regression.RENDERER_FILE)
     try:
         for name in names:
             how, env = all_variants[name]
-            got = run_variant(name, env, folder)
+            got = run_variant(name, env, folder, suite_names)
             if got is None:
                 continue
             meta, levels = got
-            table.variants[name] = {"how": how, "renderer": meta["renderer"], "skipped": meta["skipped"]}
-            for cid, img in levels.items():
-                if cid not in refs:
-                    continue
-                s = CaseSpread.measure(img.astype(np.float64)[..., None] / 255.0, refs[cid][..., None] / 255.0)
-                table.cases.setdefault(cid, {})[name] = s
-            if name == "llvmpipe-256" and regression.same_renderer(recorded, meta["renderer"]):
-                stale = [cid for cid, per in table.cases.items() if name in per and per[name].max_levels > 1]
-                if stale:
-                    print(f"error: {name} is the references' renderer but {len(stale)} cases differ from them by "
-                          f"more than a level ({', '.join(stale[:5])}...): run `make references` first",
-                          file=sys.stderr)
-                    return 1
+            for suite, (refs, _, _) in suites.items():
+                table = tables[suite]
+                table.variants[name] = {"how": how, "renderer": meta["renderer"],
+                                        "skipped": meta["skipped"] if suite == "regression" else {}}
+                for key, img in levels.items():
+                    if key not in refs:
+                        continue
+                    got_img = img.astype(np.float64).reshape(refs[key].shape[:2] + (-1,))
+                    ref = refs[key]
+                    if got_img.shape != ref.shape:
+                        print(f"error: {name}: {key} is {got_img.shape}, its reference {ref.shape}", file=sys.stderr)
+                        return 1
+                    cid = key[len(SHADING_PREFIX):] if suite == "shading" else key
+                    table.cases.setdefault(cid, {})[name] = CaseSpread.measure(got_img / 255.0, ref / 255.0)
+                if name == "llvmpipe-256" and regression.same_renderer(recorded[suite], meta["renderer"]):
+                    # the shading test allows a level on a few edge pixels even here; the AO cases none
+                    limit = 1 if suite == "regression" else 2
+                    stale = [cid for cid, per in table.cases.items() if name in per and per[name].max_levels > limit]
+                    if stale:
+                        print(f"error: {name} is the {suite} references' renderer but {len(stale)} of them differ "
+                              f"by more than {limit} level(s) ({', '.join(stale[:5])}...): make those references "
+                              f"again first", file=sys.stderr)
+                        return 1
     finally:
         if not args.keep:
             shutil.rmtree(folder, ignore_errors=True)
-    if not table.variants:
+    if not any(t.variants for t in tables.values()):
         print("error: no variant rendered", file=sys.stderr)
         return 1
     import platform
 
-    table.about = {"date": time.strftime("%Y-%m-%d"), "command": "make spreads (python tests/spreads.py)",
-                   "machine": f"{platform.machine()} {regression.cpu_flags()}, {os.cpu_count()} cores",
-                   "units": "per case and variant: [largest difference in 8-bit levels, % of pixels more than one "
-                            "level off, % of pixels differing at all, mean difference in levels]",
-                   "reference": recorded}
-    write_text(SPREAD_FILE, table.to_json())
-    env = CaseSpread.envelope(s for per in table.cases.values() for s in per.values())
-    write_text(REPO / "ssao/images/spread_envelope.json", json.dumps(
-        {"about": "the largest difference measured between honest renderers over ssao's reference cases "
-                  "(reference_images/spread.json, make spreads)", "envelope": list(astuple(env)),
-         "variants": sorted(table.variants)}, indent=1) + "\n")
-    block = summary_markdown(table, [n for n in all_variants if n in table.variants])
     from ssao.evaluation.evaluate import splice
 
-    splice(SPREAD_FILE.parent / "README.md", block, TABLE_TAG)
-    print(block)
+    for suite, (_, spread_file, readme) in suites.items():
+        table = tables[suite]
+        table.about = {"date": time.strftime("%Y-%m-%d"), "command": "make spreads (python tests/spreads.py)",
+                       "machine": f"{platform.machine()} {regression.cpu_flags()}, {os.cpu_count()} cores",
+                       "units": "per case and variant: [largest difference in 8-bit levels, % of pixels more than "
+                                "one level off, % of pixels differing at all, mean difference in levels]",
+                       "reference": recorded[suite]}
+        write_text(spread_file, table.to_json())
+        if suite == "regression":
+            env = CaseSpread.envelope(s for per in table.cases.values() for s in per.values())
+            write_text(REPO / "ssao/images/spread_envelope.json", json.dumps(
+                {"about": "the largest difference measured between honest renderers over ssao's reference cases "
+                          "(reference_images/spread.json, make spreads)", "envelope": list(astuple(env)),
+                 "variants": sorted(table.variants)}, indent=1) + "\n")
+        # variants kept from an earlier run (another Mesa not fetched this time) stay in the table
+        order = [n for n in all_variants if n in table.variants] + [n for n in table.variants if n not in all_variants]
+        block = summary_markdown(table, order)
+        splice(readme, block, TABLE_TAG)
+        print(f"{suite}:\n{block}")
     return 0
 
 

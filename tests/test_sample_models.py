@@ -4,22 +4,22 @@ FLAGS -o OUT.png`, and compared with its stored picture in tests/fixtures/shadin
 (apart from the AO regression suite's reference_images/: these pin the look, colour and AO
 together). Why each reference is what it is: tests/fixtures/shading/README.md.
 
-Like the AO references, the pixels are compared only on the renderer that made them
-(references/renderer.json); elsewhere those tests skip, with the reason, unless
-SSAO_FORCE_PIXEL_COMPARE=1. The property tests here (smooth Suzanne and can, domes lit from the
+Like the AO references, the pixels are compared on every renderer: on the one that made them
+(references/renderer.json) with this file's own tight tolerance; anywhere else with the
+tolerance that the picture's measured cross-renderer spread needs (references/spread.json,
+`make spreads`), never less than the tight one. The property tests here (smooth Suzanne and can, domes lit from the
 light's side in every UV rotation and mirror, TANGENT or not alike, the look against pyrender)
 run everywhere."""
 from __future__ import annotations
 
 import json
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ssao.images import imagediff, io as images
+from ssao.images import imagediff, io as images, regression
 
 HERE = Path(__file__).resolve().parent
 SHADING = HERE / "fixtures" / "shading"
@@ -31,26 +31,31 @@ from make_models import render_argv  # noqa: E402
 
 # A render of the reference's renderer is the reference, bit for bit (tests/test_regression.py's
 # argument); the tolerance leaves room for an 8-bit level on a few edge pixels.
-FAIL, FAILPERCENT, HARDFAIL = 1.5 / 255, 0.05, 0.1
+OWN = regression.Tolerance(fail=1.5 / 255, failpercent=0.05, hardfail=0.1)
 
 
-def _renderer_now(renderer) -> dict:
-    from ssao.render.context import capabilities
+def widen(t: regression.Tolerance) -> regression.Tolerance:
+    """A tolerance at least as loose as OWN in every term."""
+    return regression.Tolerance(fail=max(t.fail, OWN.fail), failpercent=max(t.failpercent, OWN.failpercent),
+                                hardfail=max(t.hardfail, OWN.hardfail))
 
-    caps = capabilities(renderer.ctx)
-    return {"GL_RENDERER": caps["renderer"], "GL_VERSION": caps["gl_version"]}
+
+def judgement(name: str, recorded: dict | None, now: dict, spreads) -> regression.Judgement:
+    """How picture `name` is compared here: OWN on the references' renderer; elsewhere the
+    measured spread's tolerance (widened to OWN), or, for a picture never measured, the
+    largest spread measured over the others."""
+    if regression.same_renderer(recorded, now):
+        return regression.Judgement("exact", OWN, "this is the renderer that made the references")
+    j = regression.judge(name, None, now, spreads)
+    return regression.Judgement(j.mode, widen(j.tolerance), j.why)
 
 
 @pytest.fixture(scope="module")
-def pixels_comparable(renderer):
-    try:
-        recorded = json.loads((REFS / "renderer.json").read_text())
-    except (OSError, ValueError):
-        pytest.skip("no tests/fixtures/shading/references/renderer.json: run make_models.py --references")
-    now = _renderer_now(renderer)
-    if recorded != now and os.environ.get("SSAO_FORCE_PIXEL_COMPARE") != "1":
-        pytest.skip(f"references made on {recorded['GL_RENDERER']}, this is {now['GL_RENDERER']} "
-                    "(SSAO_FORCE_PIXEL_COMPARE=1 compares anyway)")
+def recorded_and_spreads(renderer):
+    recorded = regression.read_json(REFS / "renderer.json")
+    if recorded is None:
+        pytest.fail("no tests/fixtures/shading/references/renderer.json: run make_models.py --references")
+    return recorded, regression.renderer_identity(renderer.ctx), regression.SpreadTable.load(REFS / "spread.json")
 
 
 def render(cli, tmp_path, name) -> np.ndarray:
@@ -61,16 +66,42 @@ def render(cli, tmp_path, name) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", list(MANIFEST["renders"]))
-def test_render_matches_its_reference(cli, tmp_path, pixels_comparable, name):
+def test_render_matches_its_reference(cli, tmp_path, recorded_and_spreads, name):
     got = render(cli, tmp_path, name)
     ref = images.read_image(REFS / f"{name}.png")
-    result = imagediff.compare(got, ref, fail=FAIL, warn=FAIL, failpercent=FAILPERCENT, hardfail=HARDFAIL)
+    j = judgement(name, *recorded_and_spreads)
+    result = regression.compare(got, ref, j.tolerance)
     if result.verdict is imagediff.Verdict.FAIL:
         DIFFS.mkdir(exist_ok=True)
         images.write_image(DIFFS / f"shading-{name}_diff.png", imagediff.diff_image(got, ref))
         images.write_image(DIFFS / f"shading-{name}_actual.png", got)
         raise AssertionError(f"{name}: {result.reason()}; max error {result.max_error:.4g} at ({result.max_x}, "
-                             f"{result.max_y}); diff image {DIFFS / f'shading-{name}_diff.png'}")
+                             f"{result.max_y}) [{j.describe()}]; diff image {DIFFS / f'shading-{name}_diff.png'}")
+
+
+def test_every_picture_has_a_measured_spread():
+    """references/spread.json covers every picture, on at least three renderer runs
+    (`make spreads` measures it), so no renderer is judged by a guess."""
+    table = regression.SpreadTable.load(REFS / "spread.json")
+    assert table is not None, "no tests/fixtures/shading/references/spread.json: run `make spreads`"
+    missing = [n for n in MANIFEST["renders"] if n not in table.cases]
+    assert not missing, f"pictures without a measured spread (run `make spreads`): {missing}"
+    assert len(table.variants) >= 3
+
+
+def test_judgement_is_exact_only_on_the_references_renderer():
+    """OWN on the recorded renderer; elsewhere the measured spread's tolerance, never tighter
+    than OWN (a 128-bit llvmpipe is judged by its own measured runs)."""
+    recorded = {"GL_RENDERER": "llvmpipe (LLVM 15.0.6, 256 bits)", "GL_VERSION": "4.5 Mesa 22.3.6", "cpu": "avx2"}
+    other = {**recorded, "GL_RENDERER": "llvmpipe (LLVM 15.0.6, 128 bits)"}
+    big = regression.CaseSpread(max_levels=40, over_one_percent=2.0)
+    spreads = regression.SpreadTable({"v128": {"renderer": other}}, {"suzanne": {"v128": big}}, {})
+    assert judgement("suzanne", recorded, recorded, spreads).tolerance == OWN
+    j = judgement("suzanne", recorded, other, spreads)
+    assert j.mode == "tolerance" and j.tolerance == widen(regression.tolerance_from_spread(big))
+    assert j.tolerance.failpercent == 3.0 and j.tolerance.hardfail == pytest.approx(50.5 / 255)
+    tiny = regression.SpreadTable({"v128": {"renderer": other}}, {"suzanne": {"v128": regression.CaseSpread()}}, {})
+    assert judgement("suzanne", recorded, other, tiny).tolerance == OWN
 
 
 def test_every_model_passes_the_validator():
