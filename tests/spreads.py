@@ -26,7 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import astuple
+from dataclasses import astuple, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -246,19 +246,31 @@ def summary_markdown(table, order) -> str:
     return "\n".join(lines)
 
 
+@dataclass(frozen=True)
+class Suite:
+    """One set of references measured: its cases' references, where its spread and table go."""
+
+    refs: dict          # case id -> the reference as int16 levels, HxWxC
+    spread_file: Path
+    readme: Path        # the summary table's markdown (between the spread-table markers)
+    prefix: str         # a case's key in a worker's npz is prefix + case id
+    same_levels: int    # on the references' own renderer, no case may be further off (else stale)
+    envelope: bool      # whether its envelope is the pytest plugin's default (ssao/images/spread_envelope.json)
+
+
 def load_suites(names: list[str]) -> dict:
-    """suite -> (its references as int16 levels HxWxC keyed as the worker keys them, its spread
-    file, its README)."""
+    """suite name -> Suite, for the names asked for."""
     from test_regression import CASES, SPREAD_FILE, read_reference
 
     out = {}
     if "regression" in names:
         refs = {c.id: np.rint(read_reference(c.reference_path)[:, :, :1] * 255.0).astype(np.int16) for c in CASES
                 if c.reference_path.exists()}
-        out["regression"] = (refs, SPREAD_FILE, SPREAD_FILE.parent / "README.md")
+        out["regression"] = Suite(refs, SPREAD_FILE, SPREAD_FILE.parent / "README.md", "", 1, True)
     if "shading" in names:
-        refs = {SHADING_PREFIX + n: shading_reference(n) for n in shading_renders()}
-        out["shading"] = (refs, SHADING_SPREAD_FILE, SHADING / "README.md")
+        # the shading test allows a level on a few edge pixels even on its own renderer
+        refs = {n: shading_reference(n) for n in shading_renders()}
+        out["shading"] = Suite(refs, SHADING_SPREAD_FILE, SHADING / "README.md", SHADING_PREFIX, 2, False)
     return out
 
 
@@ -295,15 +307,15 @@ def main(argv=None) -> int:
     folder = args.keep or Path(tempfile.mkdtemp(prefix="ssao-spreads-"))
     folder.mkdir(parents=True, exist_ok=True)
     tables, recorded = {}, {}
-    for suite, (_, spread_file, _) in suites.items():
+    for suite, su in suites.items():
         # A run of some variants only keeps the others' measurements.
-        old = SpreadTable.load(spread_file) if args.variants else None
+        old = SpreadTable.load(su.spread_file) if args.variants else None
         t = SpreadTable(variants={}, cases={}, about={})
         if old is not None:
             t.variants = {n: v for n, v in old.variants.items() if n not in names}
             t.cases = {cid: {n: s for n, s in per.items() if n not in names} for cid, per in old.cases.items()}
         tables[suite] = t
-        recorded[suite] = regression.read_json(spread_file.parent / regression.RENDERER_FILE)
+        recorded[suite] = regression.read_json(su.spread_file.parent / regression.RENDERER_FILE)
     try:
         for name in names:
             how, env = all_variants[name]
@@ -311,23 +323,22 @@ def main(argv=None) -> int:
             if got is None:
                 continue
             meta, levels = got
-            for suite, (refs, _, _) in suites.items():
+            for suite, su in suites.items():
                 table = tables[suite]
                 table.variants[name] = {"how": how, "renderer": meta["renderer"],
-                                        "skipped": meta["skipped"] if suite == "regression" else {}}
-                for key, img in levels.items():
-                    if key not in refs:
+                                        "skipped": {k[len(su.prefix):]: v for k, v in meta["skipped"].items()
+                                                    if k.startswith(su.prefix)}}
+                for cid, ref in su.refs.items():
+                    img = levels.get(su.prefix + cid)
+                    if img is None:
                         continue
-                    got_img = img.astype(np.float64).reshape(refs[key].shape[:2] + (-1,))
-                    ref = refs[key]
+                    got_img = img.astype(np.float64).reshape(ref.shape[:2] + (-1,))
                     if got_img.shape != ref.shape:
-                        print(f"error: {name}: {key} is {got_img.shape}, its reference {ref.shape}", file=sys.stderr)
+                        print(f"error: {name}: {cid} is {got_img.shape}, its reference {ref.shape}", file=sys.stderr)
                         return 1
-                    cid = key[len(SHADING_PREFIX):] if suite == "shading" else key
                     table.cases.setdefault(cid, {})[name] = CaseSpread.measure(got_img / 255.0, ref / 255.0)
                 if name == "llvmpipe-256" and regression.same_renderer(recorded[suite], meta["renderer"]):
-                    # the shading test allows a level on a few edge pixels even here; the AO cases none
-                    limit = 1 if suite == "regression" else 2
+                    limit = su.same_levels
                     stale = [cid for cid, per in table.cases.items() if name in per and per[name].max_levels > limit]
                     if stale:
                         print(f"error: {name} is the {suite} references' renderer but {len(stale)} of them differ "
@@ -344,15 +355,15 @@ def main(argv=None) -> int:
 
     from ssao.evaluation.evaluate import splice
 
-    for suite, (_, spread_file, readme) in suites.items():
+    for suite, su in suites.items():
         table = tables[suite]
         table.about = {"date": time.strftime("%Y-%m-%d"), "command": "make spreads (python tests/spreads.py)",
                        "machine": f"{platform.machine()} {regression.cpu_flags()}, {os.cpu_count()} cores",
                        "units": "per case and variant: [largest difference in 8-bit levels, % of pixels more than "
                                 "one level off, % of pixels differing at all, mean difference in levels]",
                        "reference": recorded[suite]}
-        write_text(spread_file, table.to_json())
-        if suite == "regression":
+        write_text(su.spread_file, table.to_json())
+        if su.envelope:
             env = CaseSpread.envelope(s for per in table.cases.values() for s in per.values())
             write_text(REPO / "ssao/images/spread_envelope.json", json.dumps(
                 {"about": "the largest difference measured between honest renderers over ssao's reference cases "
@@ -361,7 +372,7 @@ def main(argv=None) -> int:
         # variants kept from an earlier run (another Mesa not fetched this time) stay in the table
         order = [n for n in all_variants if n in table.variants] + [n for n in table.variants if n not in all_variants]
         block = summary_markdown(table, order)
-        splice(readme, block, TABLE_TAG)
+        splice(su.readme, block, TABLE_TAG)
         print(f"{suite}:\n{block}")
     return 0
 
