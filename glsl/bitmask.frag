@@ -163,7 +163,7 @@ uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, floa
     // thin slabs and walls, which measures worse: QUALITY.md). A front face: layer 1 is a
     // sheet (the thickness), and the hidden occluder that layer 2 starts adds an interval
     // of its own (the thickness deep). None: an open surface, the thickness.
-    float z2 = pattern_fetch2(ivec2(fq));  // full res: common/hbao_pattern.glsl
+    float z2 = pattern_fetch2(ivec2(pattern_position(vec2(q))));  // full res (q clamped: pattern_clamp)
     float zb = max(-z2, zs + thick);
     vec2 f2 = frame_point(fr, a, z2);
     uint b2 = interval_bits(fr, f2, frame_point(fr, a, z2 + thickness), frame_r2(fr, f2, aw, z2), radius2, side_end);
@@ -237,7 +237,8 @@ void main() {
             ivec2 q = ivec2(fq);
             live[j] = live[j] && !pattern_outside(q);
             // A back under the tangent plane: the edge on the march's side (sector 32 for +dir).
-            if (live[j]) bits[j >> 1] |= sample_bits(pt, fr[j >> 1], fq, q, (j & 1) == 0 ? 32 : 0, thickness, radius2);
+            uint b = sample_bits(pt, fr[j >> 1], fq, pattern_clamp(q), (j & 1) == 0 ? 32 : 0, thickness, radius2);
+            bits[j >> 1] |= live[j] ? b : 0u;  // a select, not a branch: pattern_clamp
         }
     }
     for (int k = 0; k < (ok ? SLICES : 0); ++k) {

@@ -63,12 +63,14 @@ void main() {
             vec2 fq = pattern_texel_at(mr[j], t);
             ivec2 q = ivec2(fq);
             live[j] = live[j] && !pattern_outside(q);
-            if (live[j]) {
-                sum += pattern_fetch(q);
+            // Every march sampled at every step, a stopped one's texel clamped and its
+            // value dropped by a select, as the engines do (common/hbao_pattern.glsl).
+            ivec2 qc = pattern_clamp(q);
+            float d = pattern_fetch(qc);
 #if defined(DUAL_LAYER) && DUAL_LAYER
-                sum += pattern_fetch2(ivec2(pattern_position(fq)));
+            d += pattern_fetch2(ivec2(pattern_position(vec2(qc))));
 #endif
-            }
+            sum += live[j] ? d : 0.0;
         }
     }
 #else

@@ -91,7 +91,8 @@ void main() {
             vec2 fq = pattern_texel_at(mr[j], t);
             ivec2 q = ivec2(fq);
             live[j] = live[j] && !pattern_outside(q);
-            if (live[j]) hc[j] = horizon_sample(pt, P, N, V, ray_k, fq, q, low[j], hc[j], falloff, toc_z);
+            float h = horizon_sample(pt, P, N, V, ray_k, fq, pattern_clamp(q), low[j], hc[j], falloff, toc_z);
+            hc[j] = live[j] ? h : hc[j];  // a select, not a branch: pattern_clamp
         }
     }
     for (int k = 0; k < (ok ? SLICES : 0); ++k) {

@@ -173,11 +173,25 @@ float pattern_fetch2(ivec2 q) { return texelFetch(u_depth2, q, 0).r; }
 #endif
 #endif
 
+// The depth texture's size in texels.
+ivec2 pattern_size() {
+#ifdef DEPTH_GRID
+    return textureSize(u_depth, 0);
+#else
+    return u_full_size;
+#endif
+}
+
 // A march stops at the first texel outside the depth buffer (negative q wraps to huge).
 bool pattern_outside(ivec2 q) {
-#ifdef DEPTH_GRID
-    return any(greaterThanEqual(uvec2(q), uvec2(textureSize(u_depth, 0))));
-#else
-    return any(greaterThanEqual(uvec2(q), uvec2(u_full_size)));
-#endif
+    return any(greaterThanEqual(uvec2(q), uvec2(pattern_size())));
+}
+
+// Texel q clamped into the depth buffer. The slice engines' marches, all in step, sample
+// every march at every step and drop a stopped march's result by a select: llvmpipe runs a
+// branch that differs within a block with masks around everything in it, which cost the
+// bitmask pass 8 % (BENCHMARKS.md, attempt 84). A stopped march so reads one texel a step
+// at the edge it left by, and the fetch-limit kernel's LOCKSTEP loop reads the same.
+ivec2 pattern_clamp(ivec2 q) {
+    return ivec2(min(uvec2(q), uvec2(pattern_size() - 1)));
 }
