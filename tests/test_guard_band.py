@@ -211,3 +211,39 @@ def test_the_targets_hold_only_what_the_crop_reads(renderer, over):
         assert (*tex.extra, *tex.size) == regions[name], name
     assert t["ao_raw"].width * t["ao_raw"].height < 0.7 * aosize[0] * aosize[1]
     assert renderer._targets["out_color"].size == (W, H)
+
+
+def _march_frame(renderer, scene, cam, s, on):
+    import ssao.render.pipeline as pl
+
+    old, pl.MARCH_DRAW = pl.MARCH_DRAW, on
+    try:
+        frame = renderer.render(scene, cam, s)
+        march = renderer.ao_stage.march_depth
+        w, h = march.size
+        return frame, np.frombuffer(march.read(), np.float32).reshape(h, w).copy()
+    finally:
+        pl.MARCH_DRAW = old
+
+
+@pytest.mark.parametrize("name", ["room", "nave", "thin"])
+def test_the_full_res_march_depth_drawn_over_the_band_is_the_prepass_output(renderer, name):
+    """Under a guard band the full-res bitmask's march depth is drawn by Scene3D's G-buffer
+    program over the whole band, and the colour draw covers what the later passes read: the
+    march depth is the thickness prepass's, texel for texel but for a slab level flipped by
+    rounding, and the frame is the same to the float rounding."""
+    from ssao.render.pipeline import march_drawn
+
+    scene, cam = scene_camera(load_scene(name))
+    s = RenderSettings(width=W, height=H, guard_band=0.3)
+    assert march_drawn(s, 1) and not march_drawn(s.with_overrides(half_res=True), 1)
+    assert not march_drawn(s.with_overrides(depth_layers=2), 1) and not march_drawn(s, 4)
+    a, ma = _march_frame(renderer, scene, cam, s, False)
+    b, mb = _march_frame(renderer, scene, cam, s, True)
+    assert "thickness" in a.timings and "thickness" in b.timings and ma.shape == mb.shape == render_size(s)[::-1]
+    assert np.array_equal(np.isinf(ma), np.isinf(mb))  # background (-inf) in the same texels
+    fg = np.isfinite(ma)
+    assert np.mean(ma[fg] == mb[fg]) > 0.999 and np.allclose(ma[fg], mb[fg], rtol=1e-5, atol=0)
+    for k in ("scene_color", "depth", "normal", "alpha"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert np.abs(a.ao - b.ao).max() < 1e-5 and np.abs(a.ao_raw - b.ao_raw).max() < 1e-5

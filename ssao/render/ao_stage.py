@@ -116,8 +116,18 @@ class AOStage:
             self._jitter_key = key
         return self._jitter
 
+    @staticmethod
+    def regions(size, settings, crop) -> dict:
+        """pass_regions for a `size` frame of `settings` of which only `crop` is kept."""
+        ao = settings.ao
+        ao_res_blur = ao.half_res and settings.blur.resolution == "ao"
+        taps = constants.blur_kernel(settings.blur, 2 if ao_res_blur else 1)[0]
+        return pass_regions(size, constants.ao_size(size[0], size[1], ao.half_res), crop, half_res=ao.half_res,
+                            ao_res_blur=ao_res_blur, blur=settings.blur.enabled, taps=taps)
+
     def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True,
-            full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None, full_size=None):
+            full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None, full_size=None,
+            march_depth=None):
         """AO for `depth` (R32F linear eye depth, 0 = background) and `normal` (GL eye space).
         Returns (ao texture, full-res pixels per AO texel, edge texture or None).
         `timed(name, fn)` runs a pass under a timer. A half-res AO blurred at its own
@@ -131,7 +141,9 @@ class AOStage:
         `full_size` (w, h): `depth` and `normal` are an AO-resolution G-buffer of a w x h image
         (texel c the surface at pixel 2c: the pipeline's, where ao_gbuffer says so), which the
         half-res bitmask that marches its own grid reads at every step (GBUFFER_GRID); its
-        depth has the slab factor packed in already (glsl/common/slab.glsl: no prepass)."""
+        depth has the slab factor packed in already (glsl/common/slab.glsl: no prepass).
+        `march_depth`: the full-res bitmask's march depth, drawn already at `depth`'s size
+        (the pipeline's, where march_drawn says so): no prepass either."""
         lib = self.lib
         size = tuple(full_size or depth.size)
         gbuffer_grid = full_size is not None
@@ -150,17 +162,16 @@ class AOStage:
                              or (settings.blur.enabled and not ao_res_blur)):
             raise ValueError("an AO-resolution G-buffer feeds the half-res bitmask on its own grid alone")
         blursize = aosize if ao_res_blur else size
-        regions = {}
-        if crop is not None:
-            regions = pass_regions(size, aosize, crop, half_res=ao.half_res, ao_res_blur=ao_res_blur,
-                                   blur=settings.blur.enabled,
-                                   taps=constants.blur_kernel(settings.blur, scale if ao_res_blur else 1)[0])
+        regions = {} if crop is None else self.regions(size, settings, crop)
         boxes = {"ao": regions.get("ao", (0, 0, *aosize)), "blur_x": regions.get("blur_x", (0, 0, *blursize)),
                  "blur_y": regions.get("blur_y", (0, 0, *blursize))}
+        if march_depth is not None and (gbuffer_grid or grid or not slab):
+            raise ValueError("a drawn march depth feeds the full-res bitmask with adaptive thickness alone")
+        prepass = slab and not gbuffer_grid and march_depth is None
         t = self._targets(size, boxes, use_edges, ao_res_blur and settings.blur.enabled and full_size_blur,
-                          bent_normals, (aosize if grid else size) if slab and not gbuffer_grid else None, rebuild,
+                          bent_normals, (aosize if grid else size) if prepass else None, rebuild,
                           settings.blur.enabled)
-        self._march_depth = depth if gbuffer_grid else t.get("slab")
+        self._march_depth = depth if gbuffer_grid else march_depth if march_depth is not None else t.get("slab")
         if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
             timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
             normal, use_normals = t["normal"], True
@@ -173,8 +184,9 @@ class AOStage:
             timed("gtao", lambda: gtao_pass.run(lib, ao_fbo, depth, normal, jitter, ao, settings.gtao, radius,
                                                 camera, size, bent_normals))
         elif ao.technique == "bitmask":
-            march_depth = depth  # an AO-resolution G-buffer's depth is the prepass's output already
-            if slab and not gbuffer_grid:
+            if march_depth is None:  # an AO-resolution G-buffer's depth is the prepass's output already
+                march_depth = depth
+            if prepass:
                 timed("thickness", lambda: thickness_pass.run(lib, t["fbo_slab"], depth, normal, camera, size,
                                                                   2 if grid else 1, gbuffer_grid))
                 march_depth = t["slab"]

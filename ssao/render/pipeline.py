@@ -23,6 +23,7 @@ from .shaders import ShaderLibrary
 GL_RGBA8_SNORM = 0x8F97
 MEMORY_BUDGET_BYTES = 6 * 1024**3
 AO_GBUFFER = True  # a half-res AO's own G-buffer where ao_gbuffer allows it (False: for A/B tests)
+MARCH_DRAW = True  # the full-res bitmask's march depth drawn over the band where march_drawn allows it
 
 
 @dataclass
@@ -102,6 +103,18 @@ def ao_gbuffer(settings: RenderSettings, samples: int, mapped_ao_normals: bool =
     return (ao.enabled and constants.depth_grid(ao.technique, ao, settings.gtao) and samples == 1
             and ao.depth_layers == 1 and not mapped_ao_normals and blur.mode == "detail"
             and (not blur.enabled or blur.resolution == "ao"))
+
+
+def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False) -> bool:
+    """Whether a frame under a guard band draws the full-res bitmask's march depth (the
+    thickness prepass's output: glsl/common/slab.glsl) with Scene3D's depth-and-normal program
+    over the whole band, and Scene3D's colour draw covers only the pixels the passes after the
+    AO read (the crop and the blur's reach): the band feeds the march alone, and one R32F
+    target there costs less than Scene3D's three plus the prepass (BENCHMARKS.md, attempt 83).
+    One sample a pixel and one depth layer (the resolve and the peel read all of layer 1)."""
+    ao = settings.ao
+    return (ao.enabled and ao.technique == "bitmask" and not ao.half_res and settings.gtao.adaptive_thickness
+            and samples == 1 and ao.depth_layers == 1 and not mapped_ao_normals)
 
 
 def _crop_texels(tex, comps: int, crop, scale: int, dtype=np.float32) -> np.ndarray:
@@ -191,12 +204,13 @@ class Renderer:
         self._targets = {}
         self._target_key = None
 
-    def _ensure_targets(self, size, samples, layers=1, baked=False, out_size=None, grid=None):
+    def _ensure_targets(self, size, samples, layers=1, baked=False, out_size=None, grid=None, march=False):
         """The frame's targets: Scene3D's at `size`, the composite's at `out_size` (the crop:
         all it writes; default `size`); with `grid` (the AO's size), also the AO-resolution
-        G-buffer (depth, normal) that a half-res AO reads instead (ao_gbuffer)."""
+        G-buffer (depth, normal) that a half-res AO reads instead (ao_gbuffer); with `march`,
+        the full-res march depth at `size` (march_drawn)."""
         out_size = out_size or size
-        key = (size, samples, layers, baked, out_size, grid)
+        key = (size, samples, layers, baked, out_size, grid, march)
         if key == self._target_key:
             return self._targets
         self._release_targets()
@@ -247,6 +261,11 @@ class Renderer:
             depth_normal(size, "depth2", "normal2", "peel")
         if grid:  # the AO-resolution G-buffer: texel c the surface at pixel 2c of the guard band's image
             depth_normal(grid, "grid_depth", "grid_normal", "grid")
+        if march:  # the march depth alone: Scene3D's G-buffer program, its normal output unattached
+            t["march"] = ctx.texture(size, 1, dtype="f4")
+            t["march"].filter = t["depth"].filter
+            t["zbuf_march"] = ctx.depth_renderbuffer(size)
+            t["fbo_march"] = ctx.framebuffer([t["march"]], t["zbuf_march"])
         self._targets, self._target_key = t, key
         return t
 
@@ -328,8 +347,9 @@ class Renderer:
         # over the band; the full-res Scene3D then draws the kept pixels alone.
         grid = (constants.ao_size(w, h, True) if AO_GBUFFER and banded and composite_pass.computes(self.ctx)
                 and ao_gbuffer(settings, samples, mapped_ao_normals) else None)
+        march = MARCH_DRAW and banded and not grid and march_drawn(settings, samples, mapped_ao_normals)
         t = self._ensure_targets(settings.size if grid else (w, h), samples, layers, baked_ao_out, settings.size,
-                                 grid)
+                                 grid, march)
         shading = scene3d_pass.Shading(settings.normal_maps, settings.baked_ao, baked_ao_out, mapped_ao_normals)
         geometry = self._ensure_mesh(scene, camera.view, shading)
         radius = constants.ao_radius(ao_s, scene.diagonal)
@@ -338,9 +358,16 @@ class Renderer:
         proj = view_cam.projection(w / h)
         # Without the band's pixels: the band's image, shifted so that the target holds the crop.
         scene_view = (-crop[0], -crop[1], w, h) if grid else None
+        # With the march depth drawn over the band, the colour draw covers what the AO pass's
+        # centres, the blur and the composite read: the crop and the blur's taps around it.
+        scissor = self.ao_stage.regions((w, h), settings, crop)["ao"] if march else None
         self._timed("scene3d", timings, lambda: scene3d_pass.run(
             lib, t["fbo_scene"], geometry, camera.view, proj, diffuse=settings.diffuse, ortho=camera.is_ortho,
-            cull=settings.cull_back_faces, viewport=scene_view))
+            cull=settings.cull_back_faces, viewport=scene_view, scissor=scissor))
+        if march:  # timed as the thickness prepass, whose output it draws (an AO cost)
+            self._timed("thickness", timings, lambda: scene3d_pass.run(
+                lib, t["fbo_march"], geometry, camera.view, proj, diffuse=False, ortho=camera.is_ortho,
+                cull=settings.cull_back_faces, gbuffer=True))
         if grid:
             self._timed("scene3d_ao", timings, lambda: scene3d_pass.run(
                 lib, t["fbo_grid"], geometry, camera.view, grid_projection(proj, (w, h), grid), diffuse=False,
@@ -361,7 +388,8 @@ class Renderer:
                 lambda name, fn: self._timed(name, timings, fn),
                 depth_ms=t.get("depth_ms"), bent_normals=bent_normals, normal_ms=t.get("normal_ms"),
                 layer2=(t["depth2"], t["normal2"]) if layers > 1 else None,
-                crop=crop if banded else None, full_size=(w, h) if grid else None)
+                crop=crop if banded else None, full_size=(w, h) if grid else None,
+                march_depth=t["march"] if march else None)
         else:
             ao_tex = t["depth"]  # unused by the composite when use_ao is off
         self.last_inputs = {"size": (w, h), "camera": view_cam, "radius": radius, "depth": ao_depth,

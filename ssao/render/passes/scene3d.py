@@ -301,7 +301,7 @@ def material_uniforms(material, defines: dict) -> dict:
 
 
 def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, diffuse: bool, ortho: bool,
-        cull: bool = False, peel=None, gbuffer: bool = False, viewport=None) -> None:
+        cull: bool = False, peel=None, gbuffer: bool = False, viewport=None, scissor=None) -> None:
     """Clear (background: colour 0, depth 0, normal 0) and draw the scene into `fbo`: each
     batch with its program, textures and cut-out; with `cull`, back faces of single-sided
     materials are culled. `peel` = (layer 1's resolved depth texture, relative epsilon) draws
@@ -310,16 +310,19 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
     faces, 1 the normal with the facing in w. `gbuffer`: the march depth with the slab factor
     (attachment 0, background -inf) and the normal (1) alone, culled as the colour draw is (the
     AO-resolution G-buffer of a half-res bitmask, which then skips its thickness prepass).
-    `viewport`: where the image lies in `fbo` (default all of it)."""
+    `viewport`: where the image lies in `fbo` (default all of it). `scissor` (x, y, w, h): the
+    only pixels cleared and drawn (the rest of `fbo` keeps what it held): under a guard band,
+    the pixels that the passes after it read, where another draw gives the AO its band."""
     import moderngl
 
     ctx = lib.ctx
     fbo.use()
     fbo.viewport = (0, 0, fbo.width, fbo.height)
     # the G-buffer's background depth is the march's -inf (common/slab.glsl); the normals clamp it
-    fbo.clear(-math.inf if gbuffer else 0.0, 0.0, 0.0, 0.0, depth=1.0)
+    fbo.clear(-math.inf if gbuffer else 0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=scissor)
     if viewport is not None:
         fbo.viewport = viewport
+    fbo.scissor = scissor
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.front_face = "ccw"
     ctx.cull_face = "back"
@@ -349,3 +352,4 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
         vao.render(moderngl.TRIANGLES)
     ctx.disable(moderngl.CULL_FACE)
     ctx.disable(moderngl.DEPTH_TEST)
+    fbo.scissor = None
