@@ -73,6 +73,15 @@ void main() {
     peel();
 #endif
     vec3 n = normalize(cross(dFdx(v_eye), dFdy(v_eye)));
+#ifdef GBUFFER
+    // |cos| of the angle between the view ray (orthographic: the view axis) and the normal as
+    // the normal buffer stores it (8-bit: what the prepass would read), so the same level. The
+    // facing flip below changes neither, so a draw of the march depth alone (no normal target:
+    // pipeline.march_drawn) has no use for it. One inversesqrt for both lengths.
+    vec3 nq = round(n * 127.0);
+    vec3 ve = u_ortho > 0.5 ? vec3(0.0, 0.0, 1.0) : v_eye;
+    float slab_cos = abs(dot(nq, ve)) * inversesqrt(dot(nq, nq) * dot(ve, ve));
+#endif
     vec3 to_eye = u_ortho > 0.5 ? vec3(0.0, 0.0, 1.0) : -v_eye;
     if (dot(n, to_eye) < 0.0) n = -n;
 #ifdef DEPTH_NORMAL_ONLY
@@ -80,10 +89,7 @@ void main() {
     alpha_cutout(base_color().a);
 #endif
 #ifdef GBUFFER
-    // |cos| of the angle between the view ray (orthographic: the view axis) and the normal as
-    // the normal buffer stores it (8-bit: what the prepass would read), so the same level
-    vec3 nq = normalize(round(n * 127.0));
-    o_depth = slab_depth(-v_eye.z, u_ortho > 0.5 ? abs(nq.z) : abs(dot(nq, normalize(v_eye))));
+    o_depth = slab_depth(-v_eye.z, slab_cos);
 #else
     o_depth = -v_eye.z;
 #endif

@@ -14,7 +14,9 @@ const float MIN_COS_SLAB = 0.1;  // the adaptive thickness is at most 10 x the t
 // Depth z > 0 with the slab factor of |cos alpha| = cos_a packed in.
 float slab_depth(float z, float cos_a) {
     float f = 1.0 / max(cos_a, MIN_COS_SLAB);
-    uint level = uint(round(31.0 * sqrt((f - 1.0) / 9.0)));
+    // rounded by truncation of a non-negative value plus one half (a signed conversion:
+    // llvmpipe emulates round() to an unsigned integer at some cost a fragment)
+    uint level = uint(int(fma(31.0, sqrt((f - 1.0) * (1.0 / 9.0)), 0.5)));
     return uintBitsToFloat((floatBitsToUint(z) & ~31u) | level);
 }
 
