@@ -17,7 +17,10 @@
 // DETAIL, DETAIL_NORMALS (0: no normal texture, the centre's plane from the depth),
 // DETAIL_NORMAL_WEIGHT (the taps' normals weighted), DETAIL_ORTHO, TEXEL_SHIFT (log2 of full-res pixels per
 // texel of u_ao: where each tap's AO was computed), GBUFFER_GRID (with AO_RES: u_normal at the
-// AO's resolution, common/view.glsl's gbuffer_texel).
+// AO's resolution, common/view.glsl's gbuffer_texel), CARRY_NORMALS (with DETAIL_NORMAL_WEIGHT:
+// 1 the X pass, which also writes each pixel's normal texel into its output's third channel;
+// 2 the Y pass, which reads its taps' normals from there instead of u_normal: one fetch a tap
+// where two cost the blur a fifth of its time, BENCHMARKS.md attempt 88).
 uniform sampler2D u_ao;        // RG: AO, its depth (0 = background)
 // Under a guard band the AO stage's targets hold only the region its later passes read
 // (ao_stage.pass_regions): their texel 0 is this texel of the grid they belong to (0: all).
@@ -40,7 +43,23 @@ uniform sampler2DMS u_normal_ms;
 #endif
 #endif
 
+#if CARRY_NORMALS == 1
+layout(location = 0) out vec4 o_ao;  // (AO, depth, the normal texel packed, 0)
+#else
 layout(location = 0) out vec2 o_ao;
+#endif
+#if CARRY_NORMALS
+// The normal texel's three 8-bit components in the low 24 bits of a float whose high byte is
+// 0x3F (a normal number in [0.5, 1): no NaN or denormal for a float target to alter).
+float pack_normal(vec3 n_gl) {
+    return uintBitsToFloat((packSnorm4x8(vec4(n_gl, 0.0)) & 0x00FFFFFFu) | 0x3F000000u);
+}
+vec3 unpack_normal(float f) {
+    int b = floatBitsToInt(f);
+    ivec3 c = ivec3(bitfieldExtract(b, 0, 8), bitfieldExtract(b, 8, 8), bitfieldExtract(b, 16, 8));
+    return max(vec3(c) * (1.0 / 127.0), -1.0);  // as the texture unit decodes an 8-bit snorm
+}
+#endif
 
 // The taps (first, last) of grid pixel p, clipped to the grid's texels [g.xy, g.zw) (the
 // image, or the region of it that u_ao holds: every tap of a pixel the output keeps is in it,
@@ -74,14 +93,23 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec4 grid, ivec4 box) {
     // and gets no weight.
     for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
         ivec2 a = clamp((p + u_direction * r) >> AO_SHIFT, box.xy, box.zw - 1);
+#if CARRY_NORMALS == 2
+        vec4 t4 = texelFetch(u_ao, a - u_ao_origin, 0);
+        vec2 t = t4.xy;
+#else
         vec2 t = texelFetch(u_ao, a - u_ao_origin, 0).rg;
+#endif
         t.y = r >= taps.x && r <= taps.y ? t.y : 0.0;
         ivec2 q = source_pixel(a);
         float x = detail_plane_x(pl, q, t.y);
         float lw = -fma(x, x, float(r * r) * falloff);
 #if DETAIL_NORMAL_WEIGHT
 #ifdef DETAIL_POW2
+#if CARRY_NORMALS == 2
+        float wn = detail_normal_weight(nc, unpack_normal(t4.z));
+#else
         float wn = detail_normal_weight(nc, texelFetch(u_normal, gbuffer_texel(q), 0).xyz);
+#endif
 #else
         lw += detail_normal_log(nc, texelFetch(u_normal, gbuffer_texel(q), 0).xyz);
 #endif
@@ -107,6 +135,15 @@ vec3 centre_normal(ivec2 pc, float zc) {
 }
 #endif
 
+// The output for a pixel whose AO is `ao`, its depth zc and (CARRY_NORMALS 1) its normal texel
+// that of full-res pixel pc.
+void emit(float ao, float zc, ivec2 pc) {
+#if CARRY_NORMALS == 1
+    o_ao = vec4(ao, zc, pack_normal(texelFetch(u_normal, gbuffer_texel(pc), 0).xyz), 0.0);
+#else
+    o_ao = vec2(ao, zc);
+#endif
+}
 float blur_at(ivec2 p, float zc, ivec4 grid, ivec4 box) {
     float k = u_sharpness / zc;
     float sum = 0.0, wsum = 0.0;
@@ -129,9 +166,9 @@ void main() {
     float zc = texelFetch(u_ao, p - u_ao_origin, 0).g;
 #if DETAIL
     ivec2 pc = source_pixel(p);
-    o_ao = vec2(blur_detail(p, pc, zc, centre_normal(pc, zc), box, box), zc);
+    emit(blur_detail(p, pc, zc, centre_normal(pc, zc), box, box), zc, pc);
 #else
-    o_ao = vec2(blur_at(p, zc, box, box), zc);
+    emit(blur_at(p, zc, box, box), zc, p);
 #endif
 #else
     ivec4 size = ivec4(0, 0, textureSize(u_depth, 0));
@@ -147,14 +184,14 @@ void main() {
             acc += blur_at(p, texelFetch(u_depth_ms, p, i).r, size, box);
 #endif
         }
-        o_ao = vec2(acc / float(MSAA_SAMPLES), zc);
+        emit(acc / float(MSAA_SAMPLES), zc, p);
         return;
     }
 #endif
 #if DETAIL
-    o_ao = vec2(blur_detail(p, p, zc, centre_normal(p, zc), size, box), zc);
+    emit(blur_detail(p, p, zc, centre_normal(p, zc), size, box), zc, p);
 #else
-    o_ao = vec2(blur_at(p, zc, size, box), zc);
+    emit(blur_at(p, zc, size, box), zc, p);
 #endif
 #endif
 }

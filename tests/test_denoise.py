@@ -228,3 +228,29 @@ def test_settings_and_flags(tmp_path):
     assert r.returncode == 2 and "invalid choice" in r.stderr
     r = run_cli("render", "room", "--size", "48x36", "--blur-normal-power", "-1", "-o", tmp_path / "x.png")
     assert r.returncode == 2 and r.stderr.startswith("error: blur_normal_power")
+
+
+@pytest.mark.parametrize("over", [{}, {"half_res": True}, {"half_res": True, "blur_res": "full"}, {"msaa": "4"},
+                                  {"technique": "gtao", "guard_band": 0.0}, {"blur_normal_power": 12.0}],
+                         ids=["full", "half", "half-fullblur", "msaa4", "gtao-noband", "power-12"])
+def test_the_x_pass_hands_the_y_pass_its_taps_normals(renderer, over):
+    """The detail blur's Y pass reads its taps' normal texels from the X pass's output (its
+    third channel, packed) instead of the normal buffer: the same blur, to the rounding of one
+    8-bit decode (bit for bit on llvmpipe)."""
+    import ssao.render.passes.blur as blur_pass
+
+    scene, cam = scene_camera(load_scene("room"))
+    s = RenderSettings(width=96, height=72).with_overrides(**over)
+    if s.msaa.samples not in renderer.supported_samples():
+        pytest.skip(f"this driver lacks {s.msaa.samples}x MSAA")
+    frames = {}
+    for on in (False, True):
+        old, blur_pass.CARRY_NORMALS = blur_pass.CARRY_NORMALS, on
+        try:
+            frames[on] = renderer.render(scene, cam, s)
+            assert renderer.ao_stage._t["ao_tmp"].components == (4 if on else 2)
+        finally:
+            blur_pass.CARRY_NORMALS = old
+    a, b = frames[False], frames[True]
+    assert a.ao.min() < 0.85  # real occlusion to blur
+    assert np.abs(a.ao - b.ao).max() < 1e-5 and np.array_equal(a.ao_raw, b.ao_raw)

@@ -61,26 +61,27 @@ class AOStage:
         self._march_depth = None
 
     def _targets(self, size, boxes: dict, edges: bool, full_copy: bool, bent: bool = False,
-                 slab=None, normals: bool = False, blur: bool = True):
+                 slab=None, normals: bool = False, blur: bool = True, carry: bool = False):
         """`boxes`: the texels (x, y, w, h) the raw AO ("ao"), the blur's X pass ("blur_x") and
         its output ("blur_y") hold in their grids (all of it, or under a guard band what the
         later passes read: pass_regions): each target is that big, `texture.extra` its (x, y)
         (passes.common.origin). `slab`: None, or the size of the bitmask's thickness prepass
-        target. `blur`: whether the blur's targets are needed."""
-        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur)
+        target. `blur`: whether the blur's targets are needed; `carry`: the X pass's target
+        holds the normals too (RGBA32F: blur_pass.carries_normals)."""
+        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur, carry)
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
 
-            def region(box):  # RG32F: (AO, the depth it belongs to), read by the blur in one fetch
-                tex = c.texture(box[2:], 2, dtype="f4")
+            def region(box, comps=2):  # RG32F: (AO, the depth it belongs to), read by the blur in one fetch
+                tex = c.texture(box[2:], comps, dtype="f4")
                 tex.extra = tuple(box[:2])
                 return tex
 
             t["ao_raw"] = region(boxes["ao"])
             names = ["ao_raw"]
             if blur:
-                t["ao_tmp"], t["ao_blur"] = region(boxes["blur_x"]), region(boxes["blur_y"])
+                t["ao_tmp"], t["ao_blur"] = region(boxes["blur_x"], 4 if carry else 2), region(boxes["blur_y"])
                 names += ["ao_tmp", "ao_blur"]
             if full_copy:  # blurred at the AO's resolution, upsampled for the caller
                 t["ao_full"] = c.texture(size, 2, dtype="f4")
@@ -127,7 +128,7 @@ class AOStage:
 
     def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True,
             full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None, full_size=None,
-            march_depth=None):
+            march_depth=None, snorm_normals=False):
         """AO for `depth` (R32F linear eye depth, 0 = background) and `normal` (GL eye space).
         Returns (ao texture, full-res pixels per AO texel, edge texture or None).
         `timed(name, fn)` runs a pass under a timer. A half-res AO blurred at its own
@@ -143,7 +144,9 @@ class AOStage:
         half-res bitmask that marches its own grid reads at every step (GBUFFER_GRID); its
         depth has the slab factor packed in already (glsl/common/slab.glsl: no prepass).
         `march_depth`: the full-res bitmask's march depth, drawn already at `depth`'s size
-        (the pipeline's, where march_drawn says so): no prepass either."""
+        (the pipeline's, where march_drawn says so): no prepass either. `snorm_normals`:
+        `normal` holds 8-bit signed normalized texels (the pipeline's), so the detail blur's X
+        pass may hand them to its Y pass (blur_pass.carries_normals)."""
         lib = self.lib
         size = tuple(full_size or depth.size)
         gbuffer_grid = full_size is not None
@@ -165,12 +168,15 @@ class AOStage:
         regions = {} if crop is None else self.regions(size, settings, crop)
         boxes = {"ao": regions.get("ao", (0, 0, *aosize)), "blur_x": regions.get("blur_x", (0, 0, *blursize)),
                  "blur_y": regions.get("blur_y", (0, 0, *blursize))}
+        # the normals the blur reads: the caller's (rebuilt ones are float)
+        carry = (settings.blur.enabled and snorm_normals and use_normals and not rebuild
+                 and blur_pass.carries_normals(settings.blur, True))
         if march_depth is not None and (gbuffer_grid or grid or not slab):
             raise ValueError("a drawn march depth feeds the full-res bitmask with adaptive thickness alone")
         prepass = slab and not gbuffer_grid and march_depth is None
         t = self._targets(size, boxes, use_edges, ao_res_blur and settings.blur.enabled and full_size_blur,
                           bent_normals, (aosize if grid else size) if prepass else None, rebuild,
-                          settings.blur.enabled)
+                          settings.blur.enabled, carry)
         self._march_depth = depth if gbuffer_grid else march_depth if march_depth is not None else t.get("slab")
         if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
             timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
@@ -207,7 +213,7 @@ class AOStage:
         bl = settings.blur
         # The detail mode's geometry: normals (None on the no-normals path) and the camera.
         geo = {"normal": normal if use_normals else None, "normal_ms": normal_ms, "camera": camera,
-               "full_size": size, "gbuffer_grid": gbuffer_grid}
+               "full_size": size, "gbuffer_grid": gbuffer_grid, "carry_normals": carry}
         if ao_res_blur:
             timed("blur_x", lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, bl, (1, 0), scale,
                                                   ao_res=True, **geo))

@@ -389,7 +389,7 @@ class Renderer:
                 depth_ms=t.get("depth_ms"), bent_normals=bent_normals, normal_ms=t.get("normal_ms"),
                 layer2=(t["depth2"], t["normal2"]) if layers > 1 else None,
                 crop=crop if banded else None, full_size=(w, h) if grid else None,
-                march_depth=t["march"] if march else None)
+                march_depth=t["march"] if march else None, snorm_normals=True)
         else:
             ao_tex = t["depth"]  # unused by the composite when use_ao is off
         self.last_inputs = {"size": (w, h), "camera": view_cam, "radius": radius, "depth": ao_depth,
