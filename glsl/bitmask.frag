@@ -9,6 +9,7 @@
 // exact cosine-weighted measure, so an open plane gives 1 and an infinite thickness gives
 // gtao's arcs (to the sector quantization).
 // Compile-time: NUM_DIRECTIONS (2 x slices, as gtao.frag), NUM_STEPS (per side), JITTER_TILE,
+// CARRY_NORMALS (the output's third channel gets the pixel's normal texel, for the blur),
 // ORTHO, BENT_NORMALS, ADAPTIVE_THICKNESS (u_depth is then glsl/thickness.frag's depth, with
 // the slab factor in its low mantissa bits; at the AO's resolution for a half-res AO, with
 // DEPTH_GRID), GBUFFER_GRID (u_normal at the AO's resolution too), DUAL_LAYER (a second
@@ -22,7 +23,13 @@ uniform float u_radius2;      // R^2: a sample whose front is farther than R doe
 uniform float u_thickness;    // eye units along the view axis
 uniform float u_contrast;
 
+#if CARRY_NORMALS
+// (AO, its pixel's depth, its normal texel packed for the detail blur: glsl/blur.frag, 0)
+layout(location = 0) out vec4 o_ao;
+#include "common/packed_normal.glsl"
+#else
 layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth), as hbao.frag
+#endif
 #if BENT_NORMALS
 layout(location = 1) out vec4 o_bent;  // GL eye-space unit bent normal (+z toward the camera)
 #endif
@@ -201,7 +208,8 @@ void main() {
     bool ok = pattern_setup(pt);  // false: background or radius under a pixel
     vec3 P = view_pos(vec2(pt.p), pt.z);
     vec4 ray_k = ray_coefficients();
-    vec3 N = to_pd_normal(texelFetch(u_normal, gbuffer_texel(pt.p), 0).xyz);
+    vec3 n_texel = texelFetch(u_normal, gbuffer_texel(pt.p), 0).xyz;
+    vec3 N = to_pd_normal(n_texel);
     vec3 V = view_vector(P);
 
     float thickness = u_thickness, radius2 = u_radius2;
@@ -260,12 +268,17 @@ void main() {
         open += sl[k].np_len * slice_open(sl[k]);
     }
     float ao = open > 0.0 ? visible / open : 1.0;
-    o_ao = vec2(clamp(1.0 - u_contrast * (1.0 - ao), 0.0, 1.0), pt.z);
-    if (!ok) o_ao = vec2(1.0, max(pt.z, 0.0));
+    vec2 out_ao = vec2(clamp(1.0 - u_contrast * (1.0 - ao), 0.0, 1.0), pt.z);
+    if (!ok) out_ao = vec2(1.0, max(pt.z, 0.0));
 #if BENT_NORMALS
     o_bent = bent_output(bent, ok, N, pt.z);
 #endif
 #ifdef COUNT_FETCHES
-    o_ao = vec2(float(g_fetch_count), pt.z);
+    out_ao = vec2(float(g_fetch_count), pt.z);
+#endif
+#if CARRY_NORMALS
+    o_ao = vec4(out_ao, pack_normal(n_texel), 0.0);
+#else
+    o_ao = out_ao;
 #endif
 }

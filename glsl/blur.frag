@@ -17,10 +17,11 @@
 // DETAIL, DETAIL_NORMALS (0: no normal texture, the centre's plane from the depth),
 // DETAIL_NORMAL_WEIGHT (the taps' normals weighted), DETAIL_ORTHO, TEXEL_SHIFT (log2 of full-res pixels per
 // texel of u_ao: where each tap's AO was computed), GBUFFER_GRID (with AO_RES: u_normal at the
-// AO's resolution, common/view.glsl's gbuffer_texel), CARRY_NORMALS (with DETAIL_NORMAL_WEIGHT:
-// 1 the X pass, which also writes each pixel's normal texel into its output's third channel;
-// 2 the Y pass, which reads its taps' normals from there instead of u_normal: one fetch a tap
-// where two cost the blur a fifth of its time, BENCHMARKS.md attempt 88).
+// AO's resolution, common/view.glsl's gbuffer_texel), CARRY_NORMALS (with DETAIL_NORMAL_WEIGHT,
+// bits: 1, the output's third channel gets each pixel's normal texel, packed
+// (common/packed_normal.glsl: the X pass's, for the Y pass); 2, the taps' normals come from
+// u_ao's third channel instead of u_normal (the Y pass; the X pass where the AO pass carried
+// them): one fetch a tap where two cost the blur a fifth of its time, BENCHMARKS.md attempt 87).
 uniform sampler2D u_ao;        // RG: AO, its depth (0 = background)
 // Under a guard band the AO stage's targets hold only the region its later passes read
 // (ao_stage.pass_regions): their texel 0 is this texel of the grid they belong to (0: all).
@@ -43,22 +44,16 @@ uniform sampler2DMS u_normal_ms;
 #endif
 #endif
 
-#if CARRY_NORMALS == 1
+#ifndef CARRY_NORMALS
+#define CARRY_NORMALS 0
+#endif
+#if (CARRY_NORMALS & 1) != 0
 layout(location = 0) out vec4 o_ao;  // (AO, depth, the normal texel packed, 0)
 #else
 layout(location = 0) out vec2 o_ao;
 #endif
-#if CARRY_NORMALS
-// The normal texel's three 8-bit components in the low 24 bits of a float whose high byte is
-// 0x3F (a normal number in [0.5, 1): no NaN or denormal for a float target to alter).
-float pack_normal(vec3 n_gl) {
-    return uintBitsToFloat((packSnorm4x8(vec4(n_gl, 0.0)) & 0x00FFFFFFu) | 0x3F000000u);
-}
-vec3 unpack_normal(float f) {
-    int b = floatBitsToInt(f);
-    ivec3 c = ivec3(bitfieldExtract(b, 0, 8), bitfieldExtract(b, 8, 8), bitfieldExtract(b, 16, 8));
-    return max(vec3(c) * (1.0 / 127.0), -1.0);  // as the texture unit decodes an 8-bit snorm
-}
+#if CARRY_NORMALS != 0
+#include "common/packed_normal.glsl"
 #endif
 
 // The taps (first, last) of grid pixel p, clipped to the grid's texels [g.xy, g.zw) (the
@@ -93,7 +88,7 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec4 grid, ivec4 box) {
     // and gets no weight.
     for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
         ivec2 a = clamp((p + u_direction * r) >> AO_SHIFT, box.xy, box.zw - 1);
-#if CARRY_NORMALS == 2
+#if (CARRY_NORMALS & 2) != 0
         vec4 t4 = texelFetch(u_ao, a - u_ao_origin, 0);
         vec2 t = t4.xy;
 #else
@@ -105,7 +100,7 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec4 grid, ivec4 box) {
         float lw = -fma(x, x, float(r * r) * falloff);
 #if DETAIL_NORMAL_WEIGHT
 #ifdef DETAIL_POW2
-#if CARRY_NORMALS == 2
+#if (CARRY_NORMALS & 2) != 0
         float wn = detail_normal_weight(nc, unpack_normal(t4.z));
 #else
         float wn = detail_normal_weight(nc, texelFetch(u_normal, gbuffer_texel(q), 0).xyz);
@@ -135,10 +130,10 @@ vec3 centre_normal(ivec2 pc, float zc) {
 }
 #endif
 
-// The output for a pixel whose AO is `ao`, its depth zc and (CARRY_NORMALS 1) its normal texel
+// The output for a pixel whose AO is `ao`, its depth zc and (CARRY_NORMALS bit 1) its normal texel
 // that of full-res pixel pc.
 void emit(float ao, float zc, ivec2 pc) {
-#if CARRY_NORMALS == 1
+#if (CARRY_NORMALS & 1) != 0
     o_ao = vec4(ao, zc, pack_normal(texelFetch(u_normal, gbuffer_texel(pc), 0).xyz), 0.0);
 #else
     o_ao = vec2(ao, zc);

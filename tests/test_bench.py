@@ -203,7 +203,7 @@ def test_the_bench_times_the_pipelines_ao_pass_on_the_frames_inputs(kernels):
     assert 0 <= x and 0 <= y and x + w <= aosize[0] and y + h <= aosize[1]
     assert pair.target.size == (w, h) and pair.target.extra == (x, y)
     tex = renderer.ao_stage.ao_raw
-    ours = np.frombuffer(tex.read(), np.float32).reshape(h, w, 2)[::-1, :, 0]
+    ours = np.frombuffer(tex.read(), np.float32).reshape(h, w, tex.components)[::-1, :, 0]
     assert np.array_equal(pair.read(), ours)
     if s.guard_band == 0:
         assert np.array_equal(pair.read(), frame.ao_raw)

@@ -231,12 +231,14 @@ def test_settings_and_flags(tmp_path):
 
 
 @pytest.mark.parametrize("over", [{}, {"half_res": True}, {"half_res": True, "blur_res": "full"}, {"msaa": "4"},
-                                  {"technique": "gtao", "guard_band": 0.0}, {"blur_normal_power": 12.0}],
-                         ids=["full", "half", "half-fullblur", "msaa4", "gtao-noband", "power-12"])
-def test_the_x_pass_hands_the_y_pass_its_taps_normals(renderer, over):
-    """The detail blur's Y pass reads its taps' normal texels from the X pass's output (its
-    third channel, packed) instead of the normal buffer: the same blur, to the rounding of one
-    8-bit decode (bit for bit on llvmpipe)."""
+                                  {"technique": "gtao", "guard_band": 0.0}, {"blur_normal_power": 12.0},
+                                  {"technique": "hbao"}],
+                         ids=["full", "half", "half-fullblur", "msaa4", "gtao-noband", "power-12", "hbao"])
+def test_the_blur_reads_its_taps_normals_from_the_ao_targets(renderer, over):
+    """The detail blur's taps read their normal texels from the AO texture they blur (its
+    third channel, packed) instead of the normal buffer: the slice engines write them for the
+    X pass, the X pass for the Y pass. The same blur, to the rounding of one 8-bit decode (bit
+    for bit on llvmpipe)."""
     import ssao.render.passes.blur as blur_pass
 
     scene, cam = scene_camera(load_scene("room"))
@@ -248,7 +250,10 @@ def test_the_x_pass_hands_the_y_pass_its_taps_normals(renderer, over):
         old, blur_pass.CARRY_NORMALS = blur_pass.CARRY_NORMALS, on
         try:
             frames[on] = renderer.render(scene, cam, s)
-            assert renderer.ao_stage._t["ao_tmp"].components == (4 if on else 2)
+            t = renderer.ao_stage._t
+            assert t["ao_tmp"].components == (4 if on else 2)
+            assert t["ao_raw"].components == (4 if on and s.ao.technique != "hbao" else 2)
+            assert renderer.ao_stage.carried_normals == (t["ao_raw"].components == 4)
         finally:
             blur_pass.CARRY_NORMALS = old
     a, b = frames[False], frames[True]

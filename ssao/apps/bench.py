@@ -280,7 +280,8 @@ class KernelPair:
         # As the AO stage's: the region of the AO's grid the frame's pass drew (all of it without
         # a guard band), its texel 0 at that region's origin (passes.common.origin).
         x, y, w, h = renderer.ao_stage.ao_region
-        self.target = ctx.texture((w, h), 2, dtype="f4")
+        self.carry_normals = renderer.ao_stage.carried_normals  # as the frame's pass wrote them
+        self.target = ctx.texture((w, h), 4 if self.carry_normals else 2, dtype="f4")
         self.target.extra = (x, y)
         self.fbo = ctx.framebuffer([self.target])
         self.march_depth = self.depth
@@ -313,10 +314,11 @@ class KernelPair:
                           self.camera, self.size)
         elif t == "gtao":
             gtao_pass.run(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao, self.radius,
-                          self.camera, self.size)
+                          self.camera, self.size, carry_normals=self.carry_normals)
         else:
             bitmask_pass.run(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao,
-                             self.radius, self.camera, self.size, layer2=self.layer2, gbuffer_grid=self.gbuffer_grid)
+                             self.radius, self.camera, self.size, layer2=self.layer2, gbuffer_grid=self.gbuffer_grid,
+                             carry_normals=self.carry_normals)
 
     def fetch_limit(self) -> None:
         from ..render.passes import fetchlimit

@@ -59,16 +59,19 @@ class AOStage:
         self._jitter = None
         self._jitter_key = None
         self._march_depth = None
+        self._carried = False
 
     def _targets(self, size, boxes: dict, edges: bool, full_copy: bool, bent: bool = False,
-                 slab=None, normals: bool = False, blur: bool = True, carry: bool = False):
+                 slab=None, normals: bool = False, blur: bool = True, carry: bool = False,
+                 ao_carry: bool = False):
         """`boxes`: the texels (x, y, w, h) the raw AO ("ao"), the blur's X pass ("blur_x") and
         its output ("blur_y") hold in their grids (all of it, or under a guard band what the
         later passes read: pass_regions): each target is that big, `texture.extra` its (x, y)
         (passes.common.origin). `slab`: None, or the size of the bitmask's thickness prepass
         target. `blur`: whether the blur's targets are needed; `carry`: the X pass's target
-        holds the normals too (RGBA32F: blur_pass.carries_normals)."""
-        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur, carry)
+        holds the normals too (RGBA32F: blur_pass.carries_normals); `ao_carry`: the AO pass's
+        target too (the slice engines')."""
+        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur, carry, ao_carry)
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
@@ -78,7 +81,7 @@ class AOStage:
                 tex.extra = tuple(box[:2])
                 return tex
 
-            t["ao_raw"] = region(boxes["ao"])
+            t["ao_raw"] = region(boxes["ao"], 4 if ao_carry else 2)
             names = ["ao_raw"]
             if blur:
                 t["ao_tmp"], t["ao_blur"] = region(boxes["blur_x"], 4 if carry else 2), region(boxes["blur_y"])
@@ -171,12 +174,14 @@ class AOStage:
         # the normals the blur reads: the caller's (rebuilt ones are float)
         carry = (settings.blur.enabled and snorm_normals and use_normals and not rebuild
                  and blur_pass.carries_normals(settings.blur, True))
+        ao_carry = carry and ao.technique in SLICE_TECHNIQUES  # the engines that write it
         if march_depth is not None and (gbuffer_grid or grid or not slab):
             raise ValueError("a drawn march depth feeds the full-res bitmask with adaptive thickness alone")
         prepass = slab and not gbuffer_grid and march_depth is None
         t = self._targets(size, boxes, use_edges, ao_res_blur and settings.blur.enabled and full_size_blur,
                           bent_normals, (aosize if grid else size) if prepass else None, rebuild,
-                          settings.blur.enabled, carry)
+                          settings.blur.enabled, carry, ao_carry)
+        self._carried = ao_carry
         self._march_depth = depth if gbuffer_grid else march_depth if march_depth is not None else t.get("slab")
         if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
             timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
@@ -188,7 +193,7 @@ class AOStage:
         ao_fbo = t["fbo_ao_raw_bent"] if bent_normals else t["fbo_ao_raw"]
         if ao.technique == "gtao":
             timed("gtao", lambda: gtao_pass.run(lib, ao_fbo, depth, normal, jitter, ao, settings.gtao, radius,
-                                                camera, size, bent_normals))
+                                                camera, size, bent_normals, ao_carry))
         elif ao.technique == "bitmask":
             if march_depth is None:  # an AO-resolution G-buffer's depth is the prepass's output already
                 march_depth = depth
@@ -197,7 +202,8 @@ class AOStage:
                                                                   2 if grid else 1, gbuffer_grid))
                 march_depth = t["slab"]
             timed("bitmask", lambda: bitmask_pass.run(lib, ao_fbo, march_depth, normal, jitter, ao, settings.gtao,
-                                                      radius, camera, size, bent_normals, layer2, gbuffer_grid))
+                                                      radius, camera, size, bent_normals, layer2, gbuffer_grid,
+                                                      ao_carry))
         elif ao.technique == "hbao":
             timed("hbao", lambda: hbao_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao, settings.hbao,
                                                 radius, camera, size, use_normals))
@@ -213,7 +219,7 @@ class AOStage:
         bl = settings.blur
         # The detail mode's geometry: normals (None on the no-normals path) and the camera.
         geo = {"normal": normal if use_normals else None, "normal_ms": normal_ms, "camera": camera,
-               "full_size": size, "gbuffer_grid": gbuffer_grid, "carry_normals": carry}
+               "full_size": size, "gbuffer_grid": gbuffer_grid, "carry_normals": carry, "ao_carries": ao_carry}
         if ao_res_blur:
             timed("blur_x", lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, bl, (1, 0), scale,
                                                   ao_res=True, **geo))
@@ -248,6 +254,12 @@ class AOStage:
         """The last run's bitmask march depth (the thickness prepass's output, or the
         AO-resolution G-buffer's depth), or None."""
         return self._march_depth
+
+    @property
+    def carried_normals(self) -> bool:
+        """Whether the last run's AO pass wrote the normal texels into its target too (an
+        RGBA32F ao_raw: the slice engines under the detail blur)."""
+        return self._carried
 
     @property
     def bent(self):

@@ -461,7 +461,8 @@ class Renderer:
         else:
             frame.depth, frame.normal = img(t["fbo_scene"], 1, 1), img(t["fbo_scene"], 2, 3)
         if use_ao:
-            frame.ao_raw = np.ascontiguousarray(_crop_texels(self.ao_stage.ao_raw, 2, crop, 2 if half_res else 1)[..., 0])
+            raw = self.ao_stage.ao_raw  # RG, or RGBA with the normals carried for the blur
+            frame.ao_raw = np.ascontiguousarray(_crop_texels(raw, raw.components, crop, 2 if half_res else 1)[..., 0])
         if edges is not None:
             frame.edges = (_crop_texels(edges, 1, crop, 1, np.uint8)[..., 0] > 127).astype(np.float32)
         if "fbo_peel" in t:
