@@ -25,7 +25,8 @@ uniform float u_contrast;
 
 #if CARRY_NORMALS
 // (AO, its pixel's depth, its normal texel packed for the detail blur: glsl/blur.frag, 0)
-layout(location = 0) out vec4 o_ao;
+layout(location = 0) out vec4 o_carry;
+vec2 o_ao;  // main's result as without the carry, stored with the normal at its end
 #include "common/packed_normal.glsl"
 #else
 layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth), as hbao.frag
@@ -268,17 +269,15 @@ void main() {
         open += sl[k].np_len * slice_open(sl[k]);
     }
     float ao = open > 0.0 ? visible / open : 1.0;
-    vec2 out_ao = vec2(clamp(1.0 - u_contrast * (1.0 - ao), 0.0, 1.0), pt.z);
-    if (!ok) out_ao = vec2(1.0, max(pt.z, 0.0));
+    o_ao = vec2(clamp(1.0 - u_contrast * (1.0 - ao), 0.0, 1.0), pt.z);
+    if (!ok) o_ao = vec2(1.0, max(pt.z, 0.0));
 #if BENT_NORMALS
     o_bent = bent_output(bent, ok, N, pt.z);
 #endif
 #ifdef COUNT_FETCHES
-    out_ao = vec2(float(g_fetch_count), pt.z);
+    o_ao = vec2(float(g_fetch_count), pt.z);
 #endif
 #if CARRY_NORMALS
-    o_ao = vec4(out_ao, pack_normal(n_texel), 0.0);
-#else
-    o_ao = out_ao;
+    o_carry = vec4(o_ao, pack_normal(n_texel), 0.0);
 #endif
 }

@@ -31,8 +31,8 @@ GLSL = [
     # Scene3D and the peel
     g("scene3d-depth+5%", "scene3d.frag", "o_depth = -v_eye.z;\n#ifdef AO_MAPPED_NORMAL",
       "o_depth = -v_eye.z * 1.05;\n#ifdef AO_MAPPED_NORMAL", "linear depth written 5 % deeper (the colour pass)"),
-    g("scene3d-gbuffer-depth+5%", "scene3d.frag", "o_depth = slab_depth(-v_eye.z, u_ortho",
-      "o_depth = slab_depth(-v_eye.z * 1.05, u_ortho",
+    g("scene3d-gbuffer-depth+5%", "scene3d.frag", "o_depth = slab_depth(-v_eye.z, slab_cos);",
+      "o_depth = slab_depth(-v_eye.z * 1.05, slab_cos);",
       "the half-res AO's G-buffer: its march depth written 5 % deeper"),
     g("scene3d-normal-facing-flipped", "scene3d.frag", "if (dot(n, to_eye) < 0.0) n = -n;",
       "if (dot(n, to_eye) > 0.0) n = -n;", "comparison flipped: normals face away from the camera"),
@@ -52,8 +52,8 @@ GLSL = [
     # the bitmask's thickness prepass
     g("thickness-min-cos+5%", "common/slab.glsl", "const float MIN_COS_SLAB = 0.1;",
       "const float MIN_COS_SLAB = 0.105;", "adaptive slab capped 5 % lower"),
-    g("thickness-level-floor", "common/slab.glsl", "uint level = uint(round(31.0 * sqrt((f - 1.0) / 9.0)));",
-      "uint level = uint(floor(31.0 * sqrt((f - 1.0) / 9.0)));", "slab level truncated instead of rounded"),
+    g("thickness-level-floor", "common/slab.glsl", "uint level = uint(int(fma(31.0, sqrt((f - 1.0) * (1.0 / 9.0)), 0.5)));",
+      "uint level = uint(int(31.0 * sqrt((f - 1.0) * (1.0 / 9.0))));", "slab level truncated instead of rounded"),
     g("thickness-view-ray-texel+1", "thickness.frag", "normalize(vec3(ray_xy(vec2(p)), 1.0))",
       "normalize(vec3(ray_xy(vec2(p) + vec2(1.0, 0.0)), 1.0))", "the slab's view ray through the next texel"),
     # HBAO
@@ -84,8 +84,8 @@ GLSL = [
       "return floor(m.base + m.reach * t);", "return floor(m.base + m.reach * t + vec2(0.0, 1.0));",
       "crowded steps: texel moved by one"),
     g("pattern-border-off-by-one", "common/hbao_pattern.glsl",
-      "return any(greaterThanEqual(uvec2(q), uvec2(u_full_size)));",
-      "return any(greaterThanEqual(uvec2(q), uvec2(u_full_size - 1)));", "the march stops one texel short of the border"),
+      "return any(greaterThanEqual(uvec2(q), uvec2(pattern_size())));",
+      "return any(greaterThanEqual(uvec2(q), uvec2(pattern_size() - 1)));", "the march stops one texel short of the border"),
     g("pattern-radius-px+5%", "common/hbao_pattern.glsl",
       "float radius_px = u_ortho > 0.5 ? u_radius_px_at_1 : u_radius_px_at_1 / max(pt.z, 1e-30);",
       "float radius_px = u_ortho > 0.5 ? u_radius_px_at_1 : 1.05 * u_radius_px_at_1 / max(pt.z, 1e-30);",
@@ -184,6 +184,16 @@ GLSL = [
       "half-res detail composite: bilinear weights 0.55 for 0.5"),
     g("composite-ao-squared", "composite.frag", "ao = mix(1.0, ao, u_use_ao);", "ao = mix(1.0, ao * ao, u_use_ao);",
       "the AO squared on the way out"),
+    # issue 21, fifth session: the stopped marches' select, the normals carried for the blur
+    g("bitmask-stopped-march-kept", "bitmask.frag", "bits[j >> 1] |= live[j] ? b : 0u;", "bits[j >> 1] |= b;",
+      "a march's samples past the image's edge (clamped texels) still occlude"),
+    g("gtao-stopped-march-kept", "gtao.frag", "hc[j] = live[j] ? h : hc[j];", "hc[j] = h;",
+      "a march's samples past the image's edge (clamped texels) still raise the horizon"),
+    g("carried-normal-z-dropped", "common/packed_normal.glsl", "bitfieldExtract(b, 16, 8));",
+      "0);", "the detail blur's carried normals lose their z"),
+    g("blur-y-own-normals-shifted", "blur.frag", "        float wn = detail_normal_weight(nc, unpack_normal(t4.z));",
+      "        float wn = detail_normal_weight(nc, unpack_normal(t4.z) * vec3(1.0, 1.0, 0.5));",
+      "the detail blur's carried tap normals bent (z halved)"),
 ]
 
 
@@ -335,6 +345,15 @@ PYTHON = [
       "the report's heat map 10x fainter", "test_report.py"),
     p("plugin-regenerate-ignored", "ssao/apps/pytest_plugin.py", "        if self.regenerating:\n",
       "        if False:\n", "--ssao-regenerate compares instead", "test_plugin.py"),
+    # issue 21, fifth session: the band's march depth and the colour draw's scissor
+    p("march-draw-scissor-crop-only", "ssao/render/pipeline.py",
+      'scissor = self.ao_stage.regions((w, h), settings, crop)["ao"] if march else None',
+      "scissor = crop if march else None", "the colour draw misses the blur's taps around the crop",
+      "test_guard_band.py"),
+    p("march-draw-ao-stage-ignores-it", "ssao/render/ao_stage.py",
+      "        prepass = slab and not gbuffer_grid and march_depth is None\n",
+      "        prepass = slab and not gbuffer_grid\n        march_depth = None\n",
+      "the drawn march depth ignored: the prepass reads the band's unfilled depth", "test_guard_band.py"),
 ]
 
 ALL = {"glsl": GLSL, "uniforms": UNIFORMS, "python": PYTHON}
