@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 import ssao.render.pipeline as pipeline
-from ssao.render.pipeline import Renderer, scene_camera
-from ssao.scene.scene import load_scene
+from ssao.evaluation.views import open_scene
+from ssao.render.pipeline import Renderer
 from ssao.render.settings import RenderSettings
 
 
@@ -44,7 +44,7 @@ def _cpu() -> float:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("dirs", nargs="+", help="shader folders; the first is the baseline")
-    p.add_argument("--scene", default="nave")
+    p.add_argument("--scene", default="nave", help="a bundled scene, a named view or a file")
     p.add_argument("--size", default="1600x1200")
     p.add_argument("--rounds", type=int, default=7)
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     w, h = (int(v) for v in args.size.split("x"))
     s = RenderSettings(width=w, height=h).with_overrides(**{k: _value(v) for k, v in
                                                             (kv.split("=", 1) for kv in args.set)})
-    scene, cam = scene_camera(load_scene(args.scene))
+    scene, cam, _ = open_scene(args.scene)  # a bundled scene, a named view (ssao models) or a file
     if args.pipeline:
         name, values = args.pipeline.split("=", 1)
         arms = [(args.dirs[0], (name, _value(v))) for v in values.split(",")]

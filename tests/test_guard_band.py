@@ -235,11 +235,13 @@ def test_the_full_res_march_depth_drawn_over_the_band_is_the_prepass_output(rend
     from ssao.render.pipeline import march_drawn
 
     scene, cam = scene_camera(load_scene(name))
-    s = RenderSettings(width=W, height=H, guard_band=0.3)
-    assert march_drawn(s, 1) and not march_drawn(s.with_overrides(half_res=True), 1)
+    s = RenderSettings(width=2 * W, height=2 * H, guard_band=0.3)  # big enough for the scene's triangles
+    assert march_drawn(s, 1, triangles=scene.triangle_count) and not march_drawn(s.with_overrides(half_res=True), 1)
     assert not march_drawn(s.with_overrides(depth_layers=2), 1) and not march_drawn(s, 4)
     a, ma = _march_frame(renderer, scene, cam, s, False)
+    assert "march" not in renderer._targets
     b, mb = _march_frame(renderer, scene, cam, s, True)
+    assert "march" in renderer._targets
     assert "thickness" in a.timings and "thickness" in b.timings and ma.shape == mb.shape == render_size(s)[::-1]
     assert np.array_equal(np.isinf(ma), np.isinf(mb))  # background (-inf) in the same texels
     fg = np.isfinite(ma)
@@ -247,3 +249,25 @@ def test_the_full_res_march_depth_drawn_over_the_band_is_the_prepass_output(rend
     for k in ("scene_color", "depth", "normal", "alpha"):
         assert np.array_equal(getattr(a, k), getattr(b, k)), k
     assert np.abs(a.ao - b.ao).max() < 1e-5 and np.abs(a.ao_raw - b.ao_raw).max() < 1e-5
+
+
+def test_the_march_depth_is_drawn_only_where_the_second_geometry_pass_pays(renderer):
+    """The band's march-depth draw draws the scene a second time, so it is chosen only where
+    the band's pixels that the colour draw then skips are at least
+    MARCH_DRAW_PIXELS_PER_TRIANGLE a triangle; elsewhere the colour draw covers the band and the
+    thickness prepass runs, as without it."""
+    from ssao.render.ao_stage import AOStage
+    from ssao.render.pipeline import MARCH_DRAW_PIXELS_PER_TRIANGLE, march_drawn
+
+    s = RenderSettings(width=W, height=H, guard_band=0.3)
+    w, h = render_size(s)
+    region = AOStage.regions((w, h), s, ((w - W) // 2, (h - H) // 2, W, H))["ao"]
+    most = (w * h - region[2] * region[3]) // MARCH_DRAW_PIXELS_PER_TRIANGLE
+    assert march_drawn(s, 1, triangles=most) and not march_drawn(s, 1, triangles=most + 1)
+    scene, cam = scene_camera(load_scene("room"))
+    for size, drawn in (((W, H), most >= scene.triangle_count), ((40, 30), False)):
+        s2 = s.with_overrides(width=size[0], height=size[1])
+        assert march_drawn(s2, 1, triangles=scene.triangle_count) == drawn
+        renderer.render(scene, cam, s2)
+        assert ("march" in renderer._targets) == drawn and ("slab" in renderer.ao_stage._t) == (not drawn)
+    assert most >= scene.triangle_count  # the first size takes the drawn path

@@ -105,16 +105,33 @@ def ao_gbuffer(settings: RenderSettings, samples: int, mapped_ao_normals: bool =
             and (not blur.enabled or blur.resolution == "ao"))
 
 
-def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False) -> bool:
+# The second geometry pass of march_drawn pays off where the band's pixels that the colour draw
+# then skips number at least this many per triangle: on llvmpipe one triangle's vertex work
+# costs about what ten such pixels' colour draw does (BENCHMARKS.md, attempt 90: the samurai
+# views, 125k triangles, were slower with it at 640x480, faster at 1600x1200).
+MARCH_DRAW_PIXELS_PER_TRIANGLE = 10
+
+
+def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False,
+                triangles: int | None = None) -> bool:
     """Whether a frame under a guard band draws the full-res bitmask's march depth (the
     thickness prepass's output: glsl/common/slab.glsl) with Scene3D's depth-and-normal program
     over the whole band, and Scene3D's colour draw covers only the pixels the passes after the
     AO read (the crop and the blur's reach): the band feeds the march alone, and one R32F
     target there costs less than Scene3D's three plus the prepass (BENCHMARKS.md, attempt 83).
-    One sample a pixel and one depth layer (the resolve and the peel read all of layer 1)."""
+    One sample a pixel and one depth layer (the resolve and the peel read all of layer 1).
+    With `triangles` (the scene's), only where the pixels the colour draw skips are at least
+    MARCH_DRAW_PIXELS_PER_TRIANGLE a triangle: the scene is drawn twice."""
     ao = settings.ao
-    return (ao.enabled and ao.technique == "bitmask" and not ao.half_res and settings.gtao.adaptive_thickness
-            and samples == 1 and ao.depth_layers == 1 and not mapped_ao_normals)
+    if not (ao.enabled and ao.technique == "bitmask" and not ao.half_res and settings.gtao.adaptive_thickness
+            and samples == 1 and ao.depth_layers == 1 and not mapped_ao_normals):
+        return False
+    if triangles is None:
+        return True
+    w, h = render_size(settings)
+    crop = ((w - settings.width) // 2, (h - settings.height) // 2, settings.width, settings.height)
+    region = AOStage.regions((w, h), settings, crop)["ao"]
+    return w * h - region[2] * region[3] >= MARCH_DRAW_PIXELS_PER_TRIANGLE * triangles
 
 
 def _crop_texels(tex, comps: int, crop, scale: int, dtype=np.float32) -> np.ndarray:
@@ -347,7 +364,8 @@ class Renderer:
         # over the band; the full-res Scene3D then draws the kept pixels alone.
         grid = (constants.ao_size(w, h, True) if AO_GBUFFER and banded and composite_pass.computes(self.ctx)
                 and ao_gbuffer(settings, samples, mapped_ao_normals) else None)
-        march = MARCH_DRAW and banded and not grid and march_drawn(settings, samples, mapped_ao_normals)
+        march = MARCH_DRAW and banded and not grid and march_drawn(settings, samples, mapped_ao_normals,
+                                                                   scene.triangle_count)
         t = self._ensure_targets(settings.size if grid else (w, h), samples, layers, baked_ao_out, settings.size,
                                  grid, march)
         shading = scene3d_pass.Shading(settings.normal_maps, settings.baked_ao, baked_ao_out, mapped_ao_normals)
