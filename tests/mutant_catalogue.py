@@ -354,9 +354,10 @@ PYTHON = [
       "        prepass = slab and not gbuffer_grid and march_depth is None\n",
       "        prepass = slab and not gbuffer_grid\n        march_depth = None\n",
       "the drawn march depth ignored: the prepass reads the band's unfilled depth", "test_guard_band.py"),
-    p("march-draw-whatever-the-triangles", "ssao/render/pipeline.py",
-      "    return w * h - region[2] * region[3] >= MARCH_DRAW_PIXELS_PER_TRIANGLE * triangles\n",
-      "    return True\n", "the scene drawn twice however many triangles it has", "test_guard_band.py"),
+    p("second-draw-whatever-the-triangles", "ssao/render/pipeline.py",
+      "    return w * h - kept_pixels >= SECOND_DRAW_PIXELS_PER_TRIANGLE * triangles\n",
+      "    return True\n", "the scene drawn twice however many triangles it has", "test_guard_band.py",
+      "test_halfres.py"),
 ]
 
 ALL = {"glsl": GLSL, "uniforms": UNIFORMS, "python": PYTHON}

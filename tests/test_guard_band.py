@@ -254,15 +254,15 @@ def test_the_full_res_march_depth_drawn_over_the_band_is_the_prepass_output(rend
 def test_the_march_depth_is_drawn_only_where_the_second_geometry_pass_pays(renderer):
     """The band's march-depth draw draws the scene a second time, so it is chosen only where
     the band's pixels that the colour draw then skips are at least
-    MARCH_DRAW_PIXELS_PER_TRIANGLE a triangle; elsewhere the colour draw covers the band and the
+    SECOND_DRAW_PIXELS_PER_TRIANGLE a triangle; elsewhere the colour draw covers the band and the
     thickness prepass runs, as without it."""
     from ssao.render.ao_stage import AOStage
-    from ssao.render.pipeline import MARCH_DRAW_PIXELS_PER_TRIANGLE, march_drawn
+    from ssao.render.pipeline import SECOND_DRAW_PIXELS_PER_TRIANGLE, march_drawn
 
     s = RenderSettings(width=W, height=H, guard_band=0.3)
     w, h = render_size(s)
     region = AOStage.regions((w, h), s, ((w - W) // 2, (h - H) // 2, W, H))["ao"]
-    most = (w * h - region[2] * region[3]) // MARCH_DRAW_PIXELS_PER_TRIANGLE
+    most = (w * h - region[2] * region[3]) // SECOND_DRAW_PIXELS_PER_TRIANGLE
     assert march_drawn(s, 1, triangles=most) and not march_drawn(s, 1, triangles=most + 1)
     scene, cam = scene_camera(load_scene("room"))
     for size, drawn in (((W, H), most >= scene.triangle_count), ((40, 30), False)):

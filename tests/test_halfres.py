@@ -230,7 +230,10 @@ def test_the_ao_resolution_gbuffer_texel_c_is_the_surface_at_pixel_2c(renderer):
 @pytest.mark.parametrize("name", ["room", "nave", "thin"])
 def test_the_ao_resolution_gbuffer_changes_the_half_res_frame_by_rounding_alone(renderer, name):
     scene, cam = scene_camera(load_scene(name))
-    s = RenderSettings(width=160, height=120).with_overrides(half_res=True)
+    from ssao.render.pipeline import ao_gbuffer
+
+    s = RenderSettings(width=320, height=240).with_overrides(half_res=True)  # big enough for nave's triangles
+    assert ao_gbuffer(s, 1, triangles=scene.triangle_count)
     a, b = _split(renderer, scene, cam, s, False), _split(renderer, scene, cam, s, True)
     assert "scene3d_ao" in b.timings and "scene3d_ao" not in a.timings
     d = np.abs(a.ao - b.ao)
@@ -238,3 +241,23 @@ def test_the_ao_resolution_gbuffer_changes_the_half_res_frame_by_rounding_alone(
     c = np.abs(a.scene_color - b.scene_color).max(-1)  # the colour draw covers the crop alone now
     assert np.mean(c > 1e-3) < 0.001 and np.array_equal(a.alpha, b.alpha)
     assert np.allclose(a.depth, b.depth, rtol=1e-4, atol=0)
+
+
+def test_the_ao_resolution_gbuffer_is_drawn_only_where_the_second_draw_pays(renderer):
+    """The AO-resolution G-buffer draws the scene a second time, so it is chosen only where the
+    band's pixels the colour draw then skips are at least SECOND_DRAW_PIXELS_PER_TRIANGLE a
+    triangle (a heavy mesh at a small size: the panda view at 640x480 was 1.22x slower with
+    it); elsewhere the colour draw covers the band and the prepass runs on its grid."""
+    from ssao.render.pipeline import SECOND_DRAW_PIXELS_PER_TRIANGLE, ao_gbuffer, render_size
+
+    s = RenderSettings(width=160, height=120).with_overrides(half_res=True)
+    w, h = render_size(s)
+    most = (w * h - 160 * 120) // SECOND_DRAW_PIXELS_PER_TRIANGLE
+    assert ao_gbuffer(s, 1, triangles=most) and not ao_gbuffer(s, 1, triangles=most + 1)
+    for name in ("room", "nave"):
+        scene, cam = scene_camera(load_scene(name))
+        drawn = scene.triangle_count <= most
+        frame = renderer.render(scene, cam, s)
+        assert ("scene3d_ao" in frame.timings) == drawn and ("grid_depth" in renderer._targets) == drawn
+        assert ("thickness" in frame.timings) == (not drawn)
+    assert load_scene("room").triangle_count <= most < load_scene("nave").triangle_count  # one of each

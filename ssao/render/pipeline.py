@@ -92,24 +92,37 @@ def render_size(settings: RenderSettings) -> tuple[int, int]:
     return settings.width + 2 * gx, settings.height + 2 * gy
 
 
-def ao_gbuffer(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False) -> bool:
+def ao_gbuffer(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False,
+               triangles: int | None = None) -> bool:
     """Whether a frame's AO reads a G-buffer drawn at its own resolution (GBUFFER_GRID of
     glsl/common/view.glsl) rather than the full-res one: the half-res bitmask that marches its
     own grid (constants.depth_grid), one sample a pixel, one depth layer, the triangles'
     normals, blurred (if at all) at the AO's resolution and upsampled by the detail weights.
     Everything else those passes read is then at the AO's resolution, so with a guard band
-    the full-res Scene3D draws only the kept pixels (the band feeds the AO alone)."""
+    the full-res Scene3D draws only the kept pixels (the band feeds the AO alone). With
+    `triangles` (the scene's), only where that pays for the second draw of the scene
+    (second_draw_pays: the colour draw then skips all of the band)."""
     ao, blur = settings.ao, settings.blur
-    return (ao.enabled and constants.depth_grid(ao.technique, ao, settings.gtao) and samples == 1
+    if not (ao.enabled and constants.depth_grid(ao.technique, ao, settings.gtao) and samples == 1
             and ao.depth_layers == 1 and not mapped_ao_normals and blur.mode == "detail"
-            and (not blur.enabled or blur.resolution == "ao"))
+            and (not blur.enabled or blur.resolution == "ao")):
+        return False
+    return triangles is None or second_draw_pays(settings, triangles, settings.width * settings.height)
 
 
-# The second geometry pass of march_drawn pays off where the band's pixels that the colour draw
-# then skips number at least this many per triangle: on llvmpipe one triangle's vertex work
-# costs about what ten such pixels' colour draw does (BENCHMARKS.md, attempt 90: the samurai
-# views, 125k triangles, were slower with it at 640x480, faster at 1600x1200).
-MARCH_DRAW_PIXELS_PER_TRIANGLE = 10
+# A second draw of the scene (ao_gbuffer's, march_drawn's) pays off where the band's pixels that
+# the colour draw then skips number at least this many per triangle: on llvmpipe one
+# triangle's vertex work costs about what ten such pixels' colour draw does (BENCHMARKS.md,
+# attempts 90 and 93: the samurai and panda views, 103k-125k triangles, were slower with it at
+# 640x480, faster at 1600x1200).
+SECOND_DRAW_PIXELS_PER_TRIANGLE = 10
+
+
+def second_draw_pays(settings: RenderSettings, triangles: int, kept_pixels: int) -> bool:
+    """Whether the band's pixels the colour draw skips (all of the guard band's image but
+    `kept_pixels`) are at least SECOND_DRAW_PIXELS_PER_TRIANGLE a triangle of the scene."""
+    w, h = render_size(settings)
+    return w * h - kept_pixels >= SECOND_DRAW_PIXELS_PER_TRIANGLE * triangles
 
 
 def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False,
@@ -120,8 +133,8 @@ def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool 
     AO read (the crop and the blur's reach): the band feeds the march alone, and one R32F
     target there costs less than Scene3D's three plus the prepass (BENCHMARKS.md, attempt 83).
     One sample a pixel and one depth layer (the resolve and the peel read all of layer 1).
-    With `triangles` (the scene's), only where the pixels the colour draw skips are at least
-    MARCH_DRAW_PIXELS_PER_TRIANGLE a triangle: the scene is drawn twice."""
+    With `triangles` (the scene's), only where that pays for the second draw of the scene
+    (second_draw_pays)."""
     ao = settings.ao
     if not (ao.enabled and ao.technique == "bitmask" and not ao.half_res and settings.gtao.adaptive_thickness
             and samples == 1 and ao.depth_layers == 1 and not mapped_ao_normals):
@@ -130,8 +143,8 @@ def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool 
         return True
     w, h = render_size(settings)
     crop = ((w - settings.width) // 2, (h - settings.height) // 2, settings.width, settings.height)
-    region = AOStage.regions((w, h), settings, crop)["ao"]
-    return w * h - region[2] * region[3] >= MARCH_DRAW_PIXELS_PER_TRIANGLE * triangles
+    region = AOStage.regions((w, h), settings, crop)["ao"]  # what the colour draw covers
+    return second_draw_pays(settings, triangles, region[2] * region[3])
 
 
 def _crop_texels(tex, comps: int, crop, scale: int, dtype=np.float32) -> np.ndarray:
@@ -363,7 +376,7 @@ class Renderer:
         # A half-res AO that reads its own grid alone gets a G-buffer drawn at its resolution
         # over the band; the full-res Scene3D then draws the kept pixels alone.
         grid = (constants.ao_size(w, h, True) if AO_GBUFFER and banded and composite_pass.computes(self.ctx)
-                and ao_gbuffer(settings, samples, mapped_ao_normals) else None)
+                and ao_gbuffer(settings, samples, mapped_ao_normals, scene.triangle_count) else None)
         march = MARCH_DRAW and banded and not grid and march_drawn(settings, samples, mapped_ao_normals,
                                                                    scene.triangle_count)
         t = self._ensure_targets(settings.size if grid else (w, h), samples, layers, baked_ao_out, settings.size,
