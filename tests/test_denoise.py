@@ -236,8 +236,8 @@ def test_settings_and_flags(tmp_path):
                          ids=["full", "half", "half-fullblur", "msaa4", "gtao-noband", "power-12", "hbao"])
 def test_the_blur_reads_its_taps_normals_from_the_ao_targets(renderer, over):
     """The detail blur's taps read their normal texels from the AO texture they blur (its
-    third channel, packed) instead of the normal buffer: the slice engines write them for the
-    X pass, the X pass for the Y pass. The same blur, to the rounding of one 8-bit decode (bit
+    third channel, packed) instead of the normal buffer: the engines (the slice engines and
+    HBAO) write them for the X pass, the X pass for the Y pass. The same blur, to the rounding of one 8-bit decode (bit
     for bit on llvmpipe)."""
     import ssao.render.passes.blur as blur_pass
 
@@ -252,7 +252,7 @@ def test_the_blur_reads_its_taps_normals_from_the_ao_targets(renderer, over):
             frames[on] = renderer.render(scene, cam, s)
             t = renderer.ao_stage._t
             assert t["ao_tmp"].components == (4 if on else 2)
-            assert t["ao_raw"].components == (4 if on and s.ao.technique != "hbao" else 2)
+            assert t["ao_raw"].components == (4 if on else 2)
             assert renderer.ao_stage.carried_normals == (t["ao_raw"].components == 4)
         finally:
             blur_pass.CARRY_NORMALS = old

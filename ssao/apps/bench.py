@@ -311,7 +311,7 @@ class KernelPair:
         s, t = self.settings, self.technique
         if t == "hbao":
             hbao_pass.run(self.lib, self.fbo, self.depth, self.normal, self.jitter, s.ao, s.hbao, self.radius,
-                          self.camera, self.size)
+                          self.camera, self.size, carry_normals=self.carry_normals)
         elif t == "gtao":
             gtao_pass.run(self.lib, self.fbo, self.march_depth, self.normal, self.jitter, s.ao, s.gtao, self.radius,
                           self.camera, self.size, carry_normals=self.carry_normals)

@@ -174,7 +174,7 @@ class AOStage:
         # the normals the blur reads: the caller's (rebuilt ones are float)
         carry = (settings.blur.enabled and snorm_normals and use_normals and not rebuild
                  and blur_pass.carries_normals(settings.blur, True))
-        ao_carry = carry and ao.technique in SLICE_TECHNIQUES  # the engines that write it
+        ao_carry = carry and ao.technique in (*SLICE_TECHNIQUES, "hbao")  # the engines that write it
         if march_depth is not None and (gbuffer_grid or grid or not slab):
             raise ValueError("a drawn march depth feeds the full-res bitmask with adaptive thickness alone")
         prepass = slab and not gbuffer_grid and march_depth is None
@@ -206,7 +206,7 @@ class AOStage:
                                                       ao_carry))
         elif ao.technique == "hbao":
             timed("hbao", lambda: hbao_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao, settings.hbao,
-                                                radius, camera, size, use_normals))
+                                                radius, camera, size, use_normals, ao_carry))
         else:
             timed("raymarch", lambda: raymarch_pass.run(lib, t["fbo_ao_raw"], depth, normal, jitter, ao,
                                                         settings.raymarch, radius, camera, size, layer2))
@@ -258,7 +258,7 @@ class AOStage:
     @property
     def carried_normals(self) -> bool:
         """Whether the last run's AO pass wrote the normal texels into its target too (an
-        RGBA32F ao_raw: the slice engines under the detail blur)."""
+        RGBA32F ao_raw: the slice engines and HBAO under the detail blur)."""
         return self._carried
 
     @property

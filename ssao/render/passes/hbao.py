@@ -17,7 +17,11 @@ def draw_pattern_pass(fragment, uniforms, lib, fbo, depth, normal, jitter, ao, h
                     {"u_depth": depth, "u_normal": normal, "u_jitter": jitter, **(textures or {})}, uniforms)
 
 
-def run(lib, fbo, depth, normal, jitter, ao, hbao, radius, camera, full_size, use_normals=True) -> None:
+def run(lib, fbo, depth, normal, jitter, ao, hbao, radius, camera, full_size, use_normals=True,
+        carry_normals=False) -> None:
+    """Draw into `fbo` (AO resolution). `carry_normals` (with `use_normals`): `fbo`'s RGBA32F
+    target also gets each pixel's 8-bit normal texel, packed, for the detail blur."""
     w, h = full_size
     draw_pattern_pass("hbao.frag", constants.hbao_uniforms(ao, hbao, radius, camera, w, h),
-                      lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals)
+                      lib, fbo, depth, normal, jitter, ao, hbao, camera, use_normals,
+                      {"CARRY_NORMALS": 1} if carry_normals and use_normals else None)
