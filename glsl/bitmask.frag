@@ -23,14 +23,7 @@ uniform float u_radius2;      // R^2: a sample whose front is farther than R doe
 uniform float u_thickness;    // eye units along the view axis
 uniform float u_contrast;
 
-#if CARRY_NORMALS
-// (AO, its pixel's depth, its normal texel packed for the detail blur: glsl/blur.frag, 0)
-layout(location = 0) out vec4 o_carry;
-vec2 o_ao;  // main's result as without the carry, stored with the normal at its end
-#include "common/packed_normal.glsl"
-#else
-layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth), as hbao.frag
-#endif
+#include "common/ao_output.glsl"  // o_ao: (AO, its pixel's depth)
 #if BENT_NORMALS
 layout(location = 1) out vec4 o_bent;  // GL eye-space unit bent normal (+z toward the camera)
 #endif
@@ -277,7 +270,5 @@ void main() {
 #ifdef COUNT_FETCHES
     o_ao = vec2(float(g_fetch_count), pt.z);
 #endif
-#if CARRY_NORMALS
-    o_carry = vec4(o_ao, pack_normal(n_texel), 0.0);
-#endif
+    carry_normal(o_ao, n_texel);
 }

@@ -99,14 +99,15 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec4 grid, ivec4 box) {
         float x = detail_plane_x(pl, q, t.y);
         float lw = -fma(x, x, float(r * r) * falloff);
 #if DETAIL_NORMAL_WEIGHT
-#ifdef DETAIL_POW2
 #if (CARRY_NORMALS & 2) != 0
-        float wn = detail_normal_weight(nc, unpack_normal(t4.z));
+        vec3 n_tap = unpack_normal(t4.z);
 #else
-        float wn = detail_normal_weight(nc, texelFetch(u_normal, gbuffer_texel(q), 0).xyz);
+        vec3 n_tap = texelFetch(u_normal, gbuffer_texel(q), 0).xyz;
 #endif
+#ifdef DETAIL_POW2
+        float wn = detail_normal_weight(nc, n_tap);
 #else
-        lw += detail_normal_log(nc, texelFetch(u_normal, gbuffer_texel(q), 0).xyz);
+        lw += detail_normal_log(nc, n_tap);
 #endif
 #endif
 #if DETAIL_NORMAL_WEIGHT && defined(DETAIL_POW2)

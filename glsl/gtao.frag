@@ -19,14 +19,7 @@ uniform float u_falloff_add;
 uniform float u_toc_z;            // THIN_OCCLUDER: 1 + the compensation, the view-axis distance's scale
 uniform float u_contrast;
 
-#if CARRY_NORMALS
-// (AO, its pixel's depth, its normal texel packed for the detail blur: glsl/blur.frag, 0)
-layout(location = 0) out vec4 o_carry;
-vec2 o_ao;  // main's result as without the carry, stored with the normal at its end
-#include "common/packed_normal.glsl"
-#else
-layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth), as hbao.frag
-#endif
+#include "common/ao_output.glsl"  // o_ao: (AO, its pixel's depth)
 #if BENT_NORMALS
 layout(location = 1) out vec4 o_bent;  // GL eye-space unit bent normal (+z toward the camera)
 #endif
@@ -122,7 +115,5 @@ void main() {
 #ifdef COUNT_FETCHES
     o_ao = vec2(float(g_fetch_count), pt.z);
 #endif
-#if CARRY_NORMALS
-    o_carry = vec4(o_ao, pack_normal(n_texel), 0.0);
-#endif
+    carry_normal(o_ao, n_texel);
 }

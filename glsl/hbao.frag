@@ -13,14 +13,7 @@ uniform float u_sin_bias;
 uniform float u_cos_bias;
 uniform float u_ao_scale_factor; // C / (Nd * (1 - sin bias))
 
-#if CARRY_NORMALS
-// (AO, its pixel's depth, its normal texel packed for the detail blur: glsl/blur.frag, 0)
-layout(location = 0) out vec4 o_carry;
-vec2 o_ao;  // main's result as without the carry, stored with the normal at its end
-#include "common/packed_normal.glsl"
-#else
-layout(location = 0) out vec2 o_ao;  // (AO, its pixel's depth): one fetch per blur tap
-#endif
+#include "common/ao_output.glsl"  // o_ao: (AO, its pixel's depth)
 
 // Horizons are tracked as sines, sin(h) = dz / |S - P|: one inversesqrt a sample, and the
 // comparison tan(h_s) > tan(h) is the same as sin(h_s) > sin(h) on (-pi/2, pi/2).
@@ -159,7 +152,5 @@ void main() {
 #ifdef COUNT_FETCHES
     o_ao = vec2(float(g_fetch_count), pt.z);
 #endif
-#if CARRY_NORMALS
-    o_carry = vec4(o_ao, pack_normal(texelFetch(u_normal, pt.p, 0).xyz), 0.0);  // with USE_NORMALS
-#endif
+    carry_normal(o_ao, texelFetch(u_normal, pt.p, 0).xyz);  // carried with USE_NORMALS alone
 }

@@ -189,13 +189,13 @@ GLSL = [
       "a march's samples past the image's edge (clamped texels) still occlude"),
     g("gtao-stopped-march-kept", "gtao.frag", "hc[j] = live[j] ? h : hc[j];", "hc[j] = h;",
       "a march's samples past the image's edge (clamped texels) still raise the horizon"),
-    g("hbao-carried-normal-neighbour", "hbao.frag", "pack_normal(texelFetch(u_normal, pt.p, 0).xyz)",
-      "pack_normal(texelFetch(u_normal, pt.p + ivec2(1, 0), 0).xyz)",
+    g("hbao-carried-normal-neighbour", "hbao.frag", "carry_normal(o_ao, texelFetch(u_normal, pt.p, 0).xyz)",
+      "carry_normal(o_ao, texelFetch(u_normal, pt.p + ivec2(1, 0), 0).xyz)",
       "HBAO carries its right neighbour's normal texel for the detail blur"),
     g("carried-normal-z-dropped", "common/packed_normal.glsl", "bitfieldExtract(b, 16, 8));",
       "0);", "the detail blur's carried normals lose their z"),
-    g("blur-y-own-normals-shifted", "blur.frag", "        float wn = detail_normal_weight(nc, unpack_normal(t4.z));",
-      "        float wn = detail_normal_weight(nc, unpack_normal(t4.z) * vec3(1.0, 1.0, 0.5));",
+    g("blur-y-own-normals-shifted", "blur.frag", "        vec3 n_tap = unpack_normal(t4.z);",
+      "        vec3 n_tap = unpack_normal(t4.z) * vec3(1.0, 1.0, 0.5);",
       "the detail blur's carried tap normals bent (z halved)"),
 ]
 

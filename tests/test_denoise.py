@@ -234,11 +234,11 @@ def test_settings_and_flags(tmp_path):
                                   {"technique": "gtao", "guard_band": 0.0}, {"blur_normal_power": 12.0},
                                   {"technique": "hbao"}],
                          ids=["full", "half", "half-fullblur", "msaa4", "gtao-noband", "power-12", "hbao"])
-def test_the_blur_reads_its_taps_normals_from_the_ao_targets(renderer, over):
+def test_the_blur_reads_its_taps_normals_from_the_ao_targets(renderer, over, monkeypatch):
     """The detail blur's taps read their normal texels from the AO texture they blur (its
     third channel, packed) instead of the normal buffer: the engines (the slice engines and
-    HBAO) write them for the X pass, the X pass for the Y pass. The same blur, to the rounding of one 8-bit decode (bit
-    for bit on llvmpipe)."""
+    HBAO) write them for the X pass, the X pass for the Y pass. The same blur, to the rounding
+    of one 8-bit decode (bit for bit on llvmpipe)."""
     import ssao.render.passes.blur as blur_pass
 
     scene, cam = scene_camera(load_scene("room"))
@@ -247,15 +247,12 @@ def test_the_blur_reads_its_taps_normals_from_the_ao_targets(renderer, over):
         pytest.skip(f"this driver lacks {s.msaa.samples}x MSAA")
     frames = {}
     for on in (False, True):
-        old, blur_pass.CARRY_NORMALS = blur_pass.CARRY_NORMALS, on
-        try:
-            frames[on] = renderer.render(scene, cam, s)
-            t = renderer.ao_stage._t
-            assert t["ao_tmp"].components == (4 if on else 2)
-            assert t["ao_raw"].components == (4 if on else 2)
-            assert renderer.ao_stage.carried_normals == (t["ao_raw"].components == 4)
-        finally:
-            blur_pass.CARRY_NORMALS = old
+        monkeypatch.setattr(blur_pass, "CARRY_NORMALS", on)
+        frames[on] = renderer.render(scene, cam, s)
+        t = renderer.ao_stage._t
+        assert t["ao_tmp"].components == (4 if on else 2)
+        assert t["ao_raw"].components == (4 if on else 2)
+        assert renderer.ao_stage.carried_normals == on
     a, b = frames[False], frames[True]
     assert a.ao.min() < 0.85  # real occlusion to blur
     assert np.abs(a.ao - b.ao).max() < 1e-5 and np.array_equal(a.ao_raw, b.ao_raw)

@@ -213,21 +213,18 @@ def test_the_targets_hold_only_what_the_crop_reads(renderer, over):
     assert renderer._targets["out_color"].size == (W, H)
 
 
-def _march_frame(renderer, scene, cam, s, on):
+def _march_frame(renderer, scene, cam, s, on, monkeypatch):
     import ssao.render.pipeline as pl
 
-    old, pl.MARCH_DRAW = pl.MARCH_DRAW, on
-    try:
-        frame = renderer.render(scene, cam, s)
-        march = renderer.ao_stage.march_depth
-        w, h = march.size
-        return frame, np.frombuffer(march.read(), np.float32).reshape(h, w).copy()
-    finally:
-        pl.MARCH_DRAW = old
+    monkeypatch.setattr(pl, "MARCH_DRAW", on)
+    frame = renderer.render(scene, cam, s)
+    march = renderer.ao_stage.march_depth
+    w, h = march.size
+    return frame, np.frombuffer(march.read(), np.float32).reshape(h, w).copy()
 
 
 @pytest.mark.parametrize("name", ["room", "nave", "thin"])
-def test_the_full_res_march_depth_drawn_over_the_band_is_the_prepass_output(renderer, name):
+def test_the_full_res_march_depth_drawn_over_the_band_is_the_prepass_output(renderer, name, monkeypatch):
     """Under a guard band the full-res bitmask's march depth is drawn by Scene3D's G-buffer
     program over the whole band, and the colour draw covers what the later passes read: the
     march depth is the thickness prepass's, texel for texel but for a slab level flipped by
@@ -238,9 +235,9 @@ def test_the_full_res_march_depth_drawn_over_the_band_is_the_prepass_output(rend
     s = RenderSettings(width=2 * W, height=2 * H, guard_band=0.3)  # big enough for the scene's triangles
     assert march_drawn(s, 1, triangles=scene.triangle_count) and not march_drawn(s.with_overrides(half_res=True), 1)
     assert not march_drawn(s.with_overrides(depth_layers=2), 1) and not march_drawn(s, 4)
-    a, ma = _march_frame(renderer, scene, cam, s, False)
+    a, ma = _march_frame(renderer, scene, cam, s, False, monkeypatch)
     assert "march" not in renderer._targets
-    b, mb = _march_frame(renderer, scene, cam, s, True)
+    b, mb = _march_frame(renderer, scene, cam, s, True, monkeypatch)
     assert "march" in renderer._targets
     assert "thickness" in a.timings and "thickness" in b.timings and ma.shape == mb.shape == render_size(s)[::-1]
     assert np.array_equal(np.isinf(ma), np.isinf(mb))  # background (-inf) in the same texels

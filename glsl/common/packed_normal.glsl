@@ -1,5 +1,5 @@
 // An 8-bit signed normalized normal texel carried in one float channel of an AO target
-// (CARRY_NORMALS of glsl/blur.frag, bitmask.frag and gtao.frag), so that the detail blur reads
+// (CARRY_NORMALS of glsl/blur.frag and common/ao_output.glsl), so that the detail blur reads
 // a tap's AO, depth and normal with one fetch.
 #pragma once
 

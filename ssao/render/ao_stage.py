@@ -59,7 +59,6 @@ class AOStage:
         self._jitter = None
         self._jitter_key = None
         self._march_depth = None
-        self._carried = False
 
     def _targets(self, size, boxes: dict, edges: bool, full_copy: bool, bent: bool = False,
                  slab=None, normals: bool = False, blur: bool = True, carry: bool = False,
@@ -181,7 +180,6 @@ class AOStage:
         t = self._targets(size, boxes, use_edges, ao_res_blur and settings.blur.enabled and full_size_blur,
                           bent_normals, (aosize if grid else size) if prepass else None, rebuild,
                           settings.blur.enabled, carry, ao_carry)
-        self._carried = ao_carry
         self._march_depth = depth if gbuffer_grid else march_depth if march_depth is not None else t.get("slab")
         if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
             timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
@@ -259,7 +257,8 @@ class AOStage:
     def carried_normals(self) -> bool:
         """Whether the last run's AO pass wrote the normal texels into its target too (an
         RGBA32F ao_raw: the slice engines and HBAO under the detail blur)."""
-        return self._carried
+        tex = self._t.get("ao_raw")
+        return tex is not None and tex.components == 4
 
     @property
     def bent(self):
