@@ -8,9 +8,11 @@ BENCHMARKS.md's issue-21 frame-level attempts (62 on) were measured.
     python examples/ab_frame.py --pipeline AO_GBUFFER=false,true --set half_res=true glsl
 
 `--pipeline NAME=A,B` runs one folder with a module constant of ssao.render.pipeline set to each
-value in turn instead (a switch of the orchestration rather than of a shader).
+value in turn instead (a switch of the orchestration rather than of a shader); `MODULE.NAME`
+names one of a pass module, ssao.render.passes.MODULE (`--pipeline scene3d.DEPTH_PREPASS=false,true`).
 """
 import argparse
+import importlib
 import resource
 import statistics
 import sys
@@ -67,7 +69,10 @@ def main(argv=None) -> int:
         def frame(i, read_back=False):
             flag = arms[i][1]
             if flag:
-                setattr(pipeline, flag[0], flag[1])
+                # NAME, or module.NAME for a module of ssao.render.passes
+                mod, _, attr = flag[0].rpartition(".")
+                target = importlib.import_module(f"ssao.render.passes.{mod}") if mod else pipeline
+                setattr(target, attr, flag[1])
             r = renderers[i]
             r.make_current()
             f = r.render(scene, cam, s, read_back=read_back)

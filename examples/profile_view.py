@@ -67,6 +67,10 @@ wrap(view.Display, "upload", "picture upload")
 if hasattr(view.Display, "encode"):  # a build from before the GPU encode has none
     wrap(view.Display, "encode", "picture GPU encode")
 wrap(view.Display, "draw", "picture draw")
+if hasattr(view.ViewApp, "compose"):  # the window's picture: background, image, panel
+    wrap(view.ViewApp, "compose", "compose (window)")
+if hasattr(view, "_Blitter"):
+    wrap(view._Blitter, "blit", "copy to the window")
 wrap(ssao.images.outputs, "main_image", "picture numpy encode", gl=False)
 
 from ssao.cli.main import main  # noqa: E402

@@ -257,6 +257,21 @@ def test_render_json_and_timings_report_the_render(tmp_path):
     assert abs(rows["total"] - sum(v for k, v in rows.items() if k != "total")) < 0.01 * len(rows)
 
 
+def test_an_untimed_render_is_the_same_picture_without_the_pass_times(renderer):
+    """render(timed=False) drops the timer query around each pass (the view times a few frames
+    a second): Frame.timings is empty, and every image is the timed frame's, bit for bit."""
+    from ssao.scene.scene import load_scene
+
+    scene = load_scene("nave")
+    for half in (False, True):
+        timed = renderer.render(scene, width=96, height=72, half_res=half)
+        untimed = renderer.render(scene, width=96, height=72, half_res=half, timed=False)
+        assert set(timed.timings) >= {"scene3d", "composite"} and untimed.timings == {}
+        for name in ("color", "ao", "depth"):
+            assert np.array_equal(getattr(timed, name), getattr(untimed, name)), name
+        assert renderer.render(scene, width=96, height=72, half_res=half).timings  # timed again by default
+
+
 def test_info_json_without_a_scene_describes_the_renderer():
     import json
 

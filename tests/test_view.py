@@ -607,6 +607,156 @@ def test_spin_orbits_each_frame_and_preview_fps_0_renders_every_frame_in_full(xd
     assert int(stats.split("(")[1].split()[0]) >= 5, stats
 
 
+class _Vec(list):
+    """An ImVector over a ctypes array, as far as chrome_signature reads one."""
+
+    def __init__(self, ctype, values, per_item=1):
+        super().__init__()
+        self.array = (ctype * max(1, len(values)))(*values)
+        self.n = len(values) // per_item
+
+    def data_address(self):
+        import ctypes
+
+        return ctypes.addressof(self.array)
+
+    def size(self):
+        return self.n
+
+
+def _draw_data(quads, status=0, width=1000, height=760):
+    """A fake ImDrawData of one list: per quad (x0, y0, x1, y1, clip rect, colour), two
+    triangles and a command of their own."""
+    import ctypes
+    from types import SimpleNamespace as NS
+
+    verts, idx, cmds = [], [], []
+    for x0, y0, x1, y1, clip, col in quads:
+        base = len(verts) // 5
+        for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)):
+            verts += [x, y, 0.0, 0.0, struct_col(col)]
+        cmds.append(NS(clip_rect=NS(x=clip[0], y=clip[1], z=clip[2], w=clip[3]), elem_count=6,
+                       idx_offset=len(idx), vtx_offset=0, get_tex_id=lambda: 1))
+        idx += [base, base + 1, base + 2, base, base + 2, base + 3]
+    vtx = _Vec(ctypes.c_float, verts, per_item=5)  # ImDrawVert: pos, uv, col
+    dl = NS(vtx_buffer=vtx, idx_buffer=_Vec(ctypes.c_uint32, idx), cmd_buffer=cmds)
+    v2 = lambda x, y: NS(x=x, y=y)  # noqa: E731
+    return NS(textures=[NS(status=status)], cmd_lists=[dl], display_pos=v2(0, 0),
+              display_size=v2(width, height), framebuffer_scale=v2(1, 1))
+
+
+def struct_col(rgba):
+    """A packed ImU32 colour as the float32 whose bits it is (the fake's vertices are floats)."""
+    import struct
+
+    return struct.unpack("<f", struct.pack("<I", rgba))[0]
+
+
+def test_chrome_signature_says_when_imgui_draws_over_the_picture_and_when_it_changed():
+    from ssao.apps.view import chrome_signature
+
+    picture = (0, 0, 640, 480)
+    screen = (0, 0, 1000, 760)
+    # the panel right of the picture and the key table under it, clipped to the whole window
+    # as ImGui clips a window's background; their anti-aliased fringe ends on the picture's
+    # last pixel centres (639.5, 479.5), where it is transparent
+    panel = [(639.5, 0, 1000, 760, screen, 0xFF202020), (0, 479.5, 640, 760, screen, 0xFF303030)]
+    sig, over = chrome_signature(_draw_data(panel), picture)
+    assert sig is not None and not over
+    assert chrome_signature(_draw_data(panel), picture)[0] == sig  # the same draw: the same bytes
+    recoloured = [panel[0], (*panel[1][:5], 0xFF303031)]  # one vertex colour, e.g. a hovered button
+    assert chrome_signature(_draw_data(recoloured), picture)[0] != sig
+    moved = [panel[0], (0, 479.5, 640, 759, screen, 0xFF303030)]
+    assert chrome_signature(_draw_data(moved), picture)[0] != sig
+    # a popup over the picture, and one reaching a single pixel centre into it, draw over it
+    assert chrome_signature(_draw_data([*panel, (100, 100, 300, 200, screen, 0xFF404040)]), picture)[1]
+    assert chrome_signature(_draw_data([*panel, (639.0, 100, 700, 200, screen, 0xFF404040)]), picture)[1]
+    # ... unless clipped off it
+    clipped = (100, 100, 300, 200, (640, 0, 1000, 760), 0xFF404040)
+    assert not chrome_signature(_draw_data([*panel, clipped]), picture)[1]
+    # with no picture shown nothing is over it; a texture waiting for its update is never kept
+    assert not chrome_signature(_draw_data([*panel, (100, 100, 300, 200, screen, 0)]), None)[1]
+    assert chrome_signature(_draw_data(panel, status=3), picture) == (None, True)
+
+
+def test_steady_text_shows_a_new_value_at_most_every_refresh_and_a_lone_change_at_once(monkeypatch):
+    import ssao.apps.view as view
+
+    app = _app("room", *SIZE)
+    now = [100.0]
+    monkeypatch.setattr(view.time, "monotonic", lambda: now[0])
+    assert app.steady_text("fps", "10 fps") == "10 fps"
+    now[0] += 0.1
+    assert app.steady_text("fps", "11 fps") == "10 fps"  # within PANEL_REFRESH_S: the old value
+    now[0] += view.PANEL_REFRESH_S
+    assert app.steady_text("fps", "12 fps") == "12 fps"  # the latest value, once the time is up
+    assert app.steady_text("camera", "--orbit=1,0") == "--orbit=1,0"  # each text keeps its own time
+    now[0] += 10.0
+    assert app.steady_text("fps", "12 fps") == "12 fps"
+    assert app.steady_text("fps", "13 fps") == "13 fps"  # a change after a quiet spell shows at once
+    now[0] += 0.01
+    assert app.steady_text("fps", "14 fps") == "13 fps"
+
+
+_COMPOSE_CHECK = """
+import sys
+import numpy as np
+import ssao.apps.view as view
+from ssao.cli.main import main
+
+compose, counts, bad = view.ViewApp.compose, {"draws": 0, "hits": 0, "checked": 0}, []
+
+def checked(self, fb_w, fb_h):
+    backends = self.imgui.backends
+    if not hasattr(backends, "_counted"):
+        draw = backends.opengl3_render_draw_data
+        def counted(data):
+            counts["draws"] += 1
+            draw(data)
+        backends.opengl3_render_draw_data, backends._counted = counted, True
+    before = counts["draws"]
+    compose(self, fb_w, fb_h)  # as the view draws it: the kept panel where it can
+    if self.frames < 5:
+        return
+    kept = self.ctx.screen.read(viewport=(0, 0, fb_w, fb_h))
+    hit = counts["draws"] == before and self._chrome_sig is not None
+    view.CACHE_CHROME, sig = False, self._chrome_sig
+    try:
+        compose(self, fb_w, fb_h)  # the same draw data, everything drawn straight into the window
+    finally:
+        view.CACHE_CHROME, self._chrome_sig = True, sig  # the kept panel stays kept
+    counts["draws"] -= 1
+    counts["checked"] += 1
+    counts["hits"] += hit
+    if self.ctx.screen.read(viewport=(0, 0, fb_w, fb_h)) != kept:
+        bad.append(self.frames)
+
+view.ViewApp.compose = checked
+rc = main(sys.argv[1:])
+print(f"compose-check: {counts} differing frames {bad}", flush=True)
+sys.exit(rc)
+"""
+
+
+@pytest.mark.needs_system("xvfb", "xdotool")
+def test_the_window_composed_from_the_kept_panel_equals_the_window_drawn_straight(xdisplay, tmp_path):
+    """ViewApp.compose keeps ImGui's panel in a framebuffer and copies it in while the draw
+    data stays the same: every frame it shows must be the pixels that drawing the same draw
+    data straight into the window gives. --spin makes the panel's texts change (each a few
+    times a second, steady_text), so the kept panel is drawn again in between."""
+    env = dict(os.environ, DISPLAY=xdisplay)
+    env.pop("WAYLAND_DISPLAY", None)
+    args = ["view", "room", *SIZE, "--spin", 3, "--preview-fps", 0, "--exit-after", 90, "--no-watch"]
+    r = subprocess.run([sys.executable, "-c", _COMPOSE_CHECK, *map(str, args)], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.startswith("compose-check: "))
+    counts = eval(line.split("compose-check: ", 1)[1].split(" differing")[0])  # a dict's repr
+    assert line.endswith("differing frames []"), line
+    assert counts["checked"] >= 80 and counts["hits"] >= 1, line  # the kept panel was shown
+    assert counts["draws"] >= 3, line  # ... and drawn again when it changed
+
+
 def test_preview_settings_are_smaller_and_cheaper():
     from ssao.apps.view import preview_settings
 

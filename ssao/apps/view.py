@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import DriverError, UserError
 
 PANEL_WIDTH = 360
+BACKGROUND = (0.12, 0.12, 0.12)  # the window around the view and the panel
 MIN_WINDOW_HEIGHT = 760
 BELOW_VIEW_MIN = 110        # room under the view for the key table and messages
 ORBIT_DEG_PER_PIXEL = 0.25
@@ -33,6 +34,8 @@ ZOOM_PER_WHEEL_STEP = 1.1
 KEY_STEP = 0.02            # A/D, W/S, Q/E move the model by this fraction of the scene diagonal
 SETTLE_S = 0.2             # the camera counts as stopped after this long without motion
 IDLE_WAIT_S = 1.0 / 30.0   # the loop's event wait while nothing needs rendering
+PANEL_REFRESH_S = 0.5      # the panel's per-frame numbers (times, fps, a moving camera's flags) refresh this often
+CACHE_CHROME = True        # the panel drawn again only when its pixels change (ViewApp.compose)
 PENDING_MAX_FRAMES = 4     # frames the view's input waits for ImGui to take the events before it
 SIGNIFICANT = 10           # digits kept of each camera control, so the printed flags are exact
 
@@ -201,6 +204,72 @@ void main() {
 """
 
 
+class _Blitter:
+    """glBlitFramebuffer between a moderngl framebuffer and the window, by rectangle: moderngl's
+    copy_framebuffer copies whole framebuffers from the corner. A copy costs the window about
+    0.1 ms on llvmpipe where a textured draw of the same pixels costs it 1.5 to 3.5."""
+
+    READ, DRAW, COLOR_BIT, NEAREST = 0x8CA8, 0x8CA9, 0x4000, 0x2600
+
+    def __init__(self, get_proc_address):
+        import ctypes
+
+        def fn(name, *args):
+            address = get_proc_address(name)
+            if not address:
+                raise DriverError(f"the window's OpenGL has no {name}")
+            return ctypes.CFUNCTYPE(None, *args)(address)
+
+        u, i = ctypes.c_uint, ctypes.c_int
+        self._bind = fn("glBindFramebuffer", u, u)
+        self._blit = fn("glBlitFramebuffer", i, i, i, i, i, i, i, i, u, u)
+
+    def blit(self, src_glo: int, src: tuple, dst: tuple) -> None:
+        """Colour from (x0, y0, x1, y1) of framebuffer `src_glo` to (x0, y0, x1, y1) of the
+        window (y1 < y0 flips), nearest. Leaves the window bound for both reading and drawing."""
+        self._bind(self.READ, src_glo)
+        self._bind(self.DRAW, 0)
+        self._blit(*src, *dst, self.COLOR_BIT, self.NEAREST)
+        self._bind(self.READ, 0)
+
+
+def chrome_signature(draw_data, picture_rect, vtx_bytes: int = 20, idx_bytes: int = 4):
+    """What ImGui's `draw_data` draws, as bytes (the vertices, indices and commands of every
+    list: equal bytes draw equal pixels), and whether any command draws over a pixel centre of
+    `picture_rect` (x0, y0, x1, y1, window pixels from the top left; None: no picture), whose
+    pixels change with every render: the box of its triangles' vertices within its clip
+    rectangle (a window's background is clipped to the whole window, not to its own rect).
+    None for the bytes where a texture waits for an update, which the next draw makes."""
+    import ctypes
+
+    for tex in draw_data.textures or ():
+        if tex.status != 0:  # ImTextureStatus_OK: the backend has work to do in the next draw
+            return None, True
+    parts, over = [], False
+    for dl in draw_data.cmd_lists:
+        v, ix = dl.vtx_buffer, dl.idx_buffer
+        vb = ctypes.string_at(v.data_address(), v.size() * vtx_bytes)
+        ib = ctypes.string_at(ix.data_address(), ix.size() * idx_bytes)
+        parts += [vb, ib]
+        pos = np.frombuffer(vb, np.float32).reshape(-1, vtx_bytes // 4)[:, :2] if picture_rect else None
+        idx = np.frombuffer(ib, np.uint32 if idx_bytes == 4 else np.uint16) if picture_rect else None
+        for cmd in dl.cmd_buffer:
+            r = cmd.clip_rect
+            parts.append(repr((r.x, r.y, r.z, r.w, cmd.elem_count, cmd.idx_offset, cmd.vtx_offset,
+                               cmd.get_tex_id())).encode())
+            if pos is None or over or not cmd.elem_count:
+                continue
+            p = pos[idx[cmd.idx_offset:cmd.idx_offset + cmd.elem_count].astype(np.int64) + cmd.vtx_offset]
+            x0, y0 = np.maximum(p.min(axis=0), (r.x, r.y))
+            x1, y1 = np.minimum(p.max(axis=0), (r.z, r.w))
+            px0, py0, px1, py1 = picture_rect
+            over = bool(x0 < px1 - 0.5 and x1 > px0 + 0.5 and y0 < py1 - 0.5 and y1 > py0 + 0.5)
+    d = draw_data
+    parts.append(repr((d.display_pos.x, d.display_pos.y, d.display_size.x, d.display_size.y,
+                       d.framebuffer_scale.x, d.framebuffer_scale.y)).encode())
+    return b"\0".join(parts), over
+
+
 class Display:
     """The 8-bit view image as a texture and the program that draws it into the window."""
 
@@ -211,6 +280,7 @@ class Display:
         self.tex = None
         self.fbo = None      # over tex, for encode()
         self.encoder = None  # (program, vertex array, table texture), made on first use
+        self.copyable = False  # tex holds an opaque encode() at 1:1: draw() may copy it (_Blitter)
 
     def _texture(self, w: int, h: int, c: int, smooth: bool) -> None:
         import moderngl
@@ -227,6 +297,7 @@ class Display:
         h, w, c = pixels.shape
         self._texture(w, h, c, smooth)
         self.tex.write(np.ascontiguousarray(pixels).tobytes())
+        self.copyable = False
 
     def encode(self, picture, smooth: bool) -> None:
         """Show the opaque composite texture `picture` (Renderer.picture_texture) as its PNG's
@@ -252,11 +323,18 @@ class Display:
         prog["u_picture"].value = 0
         prog["u_table"].value = 1
         vao.render(vertices=3)
+        self.copyable = not smooth
 
-    def draw(self, fb_height: int, size: tuple[int, int]) -> None:
+    def draw(self, fb_height: int, size: tuple[int, int], blitter: "_Blitter | None" = None) -> None:
+        """Into the window's top left corner at `size`: copied by `blitter` where the texture
+        is an opaque picture at that size (its rows flipped by the copy), else drawn."""
         if self.tex is None:
             return
         w, h = size
+        if blitter is not None and self.copyable and self.tex.size == (w, h) and self.fbo is not None:
+            blitter.blit(self.fbo.glo, (0, 0, w, h), (0, fb_height, w, fb_height - h))
+            self.ctx.screen.use()
+            return
         self.ctx.viewport = (0, fb_height - h, w, h)
         self.tex.use(0)
         self.prog["u_image"].value = 0
@@ -326,6 +404,8 @@ class ViewApp:
         self.full_seconds = 0.0                   # a full frame's time (the faster of the last two)
         self._full_times: list[float] = []
         self.render_times: list[float] = []       # wall time of each render, for the fps
+        self._steady: dict[str, tuple[float, str]] = {}  # steady_text: name -> (when shown, text)
+        self._timed_at = -math.inf                # perf_counter of the last timed render
         self.frames = self.renders = self.previews = 0
         self.drag = None                          # (button, x, y) of a drag in the view
         self.cursor = (0.0, 0.0)                  # the cursor as the events so far leave it
@@ -459,8 +539,13 @@ class ViewApp:
             scene, camera = self.scene_and_camera()  # UserError: e.g. moved behind the camera
             with contextlib.redirect_stderr(captured):
                 # The picture alone, without the frame's other images (a debug view reads them).
-                frame = self.renderer.render(scene, camera, settings, read_back=(
+                # Timed (a query around each pass, which waits for it) a few times a second:
+                # the panel shows them at most every PANEL_REFRESH_S (--timings: every frame).
+                timed = self.args.timings or t0 - self._timed_at >= PANEL_REFRESH_S / 2
+                frame = self.renderer.render(scene, camera, settings, timed=timed, read_back=(
                     False if on_gpu else True if settings.debug_view else "color"))
+                if timed:
+                    self._timed_at = t0
             if on_gpu:
                 self.display.encode(self.renderer.picture_texture(), smooth)
             else:
@@ -484,7 +569,9 @@ class ViewApp:
         self.render_times = [t for t in self.render_times if t0 - t < 1.0] + [t0]
         self.renders += 1
         self.shown_key, self.camera, self.failed_key = key, camera, None
-        self.shown_timings, self.shown_preview, self.shown_seconds = dict(frame.timings), preview, seconds
+        if frame.timings:
+            self.shown_timings = dict(frame.timings)
+        self.shown_preview, self.shown_seconds = preview, seconds
         self.radius = frame.radius
         if preview:
             self.previews += 1
@@ -494,7 +581,8 @@ class ViewApp:
             self._full_times = (self._full_times + [seconds])[-2:]
             self.full_seconds = min(self._full_times) if len(self._full_times) > 1 else 0.0
             self.frame, self.frame_key = frame, key
-            self.last_full = (dict(frame.timings), self.frames + 1)
+            if frame.timings:
+                self.last_full = (dict(frame.timings), self.frames + 1)
             self.errors.pop("render", None)
         return frame
 
@@ -809,7 +897,7 @@ class ViewApp:
         self._draw_presets()
         imgui.pop_item_width()
         imgui.separator_text("camera")
-        imgui.text_wrapped(self.controls.flags())
+        imgui.text_wrapped(self.steady_text("camera", self.controls.flags()))
         if self.view_size != self.settings.size:
             imgui.text_wrapped(f"shown at {self.view_size[0]}x{self.view_size[1]} to fit the screen; renders and "
                                f"screenshots are {self.settings.width}x{self.settings.height}")
@@ -894,18 +982,31 @@ class ViewApp:
                         self.fail(str(exc))
             imgui.end_combo()
 
+    def steady_text(self, name: str, text: str) -> str:
+        """`text` as the panel shows it: a new value at most every PANEL_REFRESH_S, so numbers
+        that change every frame (the per-pass times, the fps, a spinning camera's flags) can be
+        read, and the panel's pixels stay the same between refreshes (compose draws it again
+        only then). A value that changes after a quiet spell shows at once; the last one of a
+        burst shows within PANEL_REFRESH_S (the loop wakes every IDLE_WAIT_S)."""
+        now = time.monotonic()
+        shown = self._steady.setdefault(name, (now, text))
+        if shown[1] != text and now - shown[0] >= PANEL_REFRESH_S:
+            self._steady[name] = shown = (now, text)
+        return shown[1]
+
     def _draw_timings(self) -> None:
         imgui = self.imgui
         imgui.separator_text("GPU time per pass")
         timings = getattr(self, "shown_timings", {})
-        for name, ms in timings.items():
-            imgui.text(f"{name:<12} {ms:8.2f} ms")
-        imgui.text(f"{'total':<12} {sum(timings.values()):8.2f} ms")
         times = self.render_times
         fps = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 2 and times[-1] > times[0] else 0.0
         shown = getattr(self, "shown_seconds", 0.0) * 1e3
         kind = "preview" if getattr(self, "shown_preview", False) else "full"
-        imgui.text(f"frame {shown:.1f} ms ({kind}); " + (f"{fps:.1f} fps" if fps else "idle"))
+        rows = [f"{name:<12} {ms:8.2f} ms" for name, ms in timings.items()]
+        rows.append(f"{'total':<12} {sum(timings.values()):8.2f} ms")
+        rows.append(f"frame {shown:.1f} ms ({kind}); " + (f"{fps:.1f} fps" if fps else "idle"))
+        for row in self.steady_text("timings", "\n".join(rows)).split("\n"):
+            imgui.text(row)
 
     # --- the loop ------------------------------------------------------------------------
     def run(self) -> int:
@@ -923,11 +1024,13 @@ class ViewApp:
             self.renderer = Renderer(ctx=self.ctx, glsl_dir=args.glsl_dir)
             self.renderer.check(self.settings)  # a bad --msaa or --size before the first frame
             self.display = Display(self.ctx)
+            self.blitter = _Blitter(self.glfw.get_proc_address)
             self._start_watch()
             return self._loop()
         finally:
             if self.watcher is not None:
                 self.watcher.stop()
+            self._release_chrome()
             if self.display is not None:
                 self.display.release()
             if self.renderer is not None:
@@ -955,11 +1058,7 @@ class ViewApp:
             imgui.render()
             self.render_if_needed()
             self.renderer.make_current()
-            self.ctx.screen.use()
-            self.ctx.viewport = (0, 0, fb_w, fb_h)
-            self.ctx.clear(0.12, 0.12, 0.12)
-            self.display.draw(fb_h, self.view_size)
-            imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+            self.compose(fb_w, fb_h)
             self.frames += 1
             if self.frames == 1:
                 w, h = self.settings.size
@@ -1017,6 +1116,56 @@ class ViewApp:
         print(f"timings of the last full frame (frame {number} of {self.frames}, {w}x{h}):", flush=True)
         print_timings(timings)
         sys.stdout.flush()
+
+    def compose(self, fb_w: int, fb_h: int) -> None:
+        """The window's picture: the background, the view's image and ImGui's panel over them.
+        The panel (with the background around the image) is kept in a framebuffer of its own
+        and drawn again only when ImGui's draw data changes (chrome_signature), then copied in
+        each frame; where ImGui draws over the image (a popup, a tooltip) or cannot be compared,
+        everything is drawn straight into the window. On llvmpipe the clear and the panel's
+        draw took about 7 ms of a 65 ms frame at 640x480; the copy takes about 0.1."""
+        imgui, ctx = self.imgui, self.ctx
+        draw_data = imgui.get_draw_data()
+        shown = self.display.tex is not None
+        sig, over = (None, True)
+        if CACHE_CHROME:
+            sig, over = chrome_signature(draw_data, (0, 0, *self.view_size) if shown else None)
+        if sig is None or over:
+            self._chrome_sig = None
+            ctx.screen.use()
+            ctx.viewport = (0, 0, fb_w, fb_h)
+            ctx.clear(*BACKGROUND)
+            self.display.draw(fb_h, self.view_size, self.blitter)
+            imgui.backends.opengl3_render_draw_data(draw_data)
+            return
+        chrome = getattr(self, "_chrome", None)
+        if chrome is None or chrome.size != (fb_w, fb_h):
+            if chrome is not None:
+                chrome.color_attachments[0].release()
+                chrome.release()
+            self._chrome = chrome = ctx.framebuffer([ctx.texture((fb_w, fb_h), 4)])
+            self._chrome_sig = None
+        if sig != self._chrome_sig:
+            chrome.use()
+            ctx.viewport = (0, 0, fb_w, fb_h)
+            ctx.clear(*BACKGROUND)
+            imgui.backends.opengl3_render_draw_data(draw_data)
+            self._chrome_sig = sig
+        # the chrome around the image (right of it, and below it), then the image
+        vw, vh = (min(v, f) for v, f in zip(self.view_size, (fb_w, fb_h))) if shown else (0, 0)
+        for x0, y0, x1, y1 in ((vw, 0, fb_w, fb_h), (0, 0, vw, fb_h - vh)):  # bottom-left origin
+            if x1 > x0 and y1 > y0:
+                self.blitter.blit(chrome.glo, (x0, y0, x1, y1), (x0, y0, x1, y1))
+        ctx.screen.use()
+        ctx.viewport = (0, 0, fb_w, fb_h)
+        self.display.draw(fb_h, self.view_size, self.blitter)
+
+    def _release_chrome(self) -> None:
+        chrome = getattr(self, "_chrome", None)
+        if chrome is not None:
+            chrome.color_attachments[0].release()
+            chrome.release()
+        self._chrome = self._chrome_sig = None
 
     def _save_window(self, path, fb_w, fb_h) -> None:
         """The whole window (view and panel) as drawn, before the swap."""

@@ -185,6 +185,7 @@ class Renderer:
         self._order_view = None  # the view the index buffer is ordered for
         self.ao_stage = AOStage(self.ctx, self.lib)
         self._queries: dict = {}
+        self._timing = True  # render(timed=...)
         self.last_inputs: dict | None = None  # the last frame's AO inputs (ao_inputs)
 
     # --- capabilities -------------------------------------------------------------------
@@ -326,6 +327,9 @@ class Renderer:
         self._order_view = None
 
     def _timed(self, name, timings, fn):
+        if not self._timing:  # render(timed=False)
+            fn()
+            return
         q = self._queries.get(name)
         if q is None:
             q = self._queries[name] = self.ctx.query(time=True)
@@ -344,7 +348,7 @@ class Renderer:
     # --- rendering ----------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,
                *, read_back: bool = True, bent_normals: bool = False, baked_ao_out: bool = False,
-               mapped_ao_normals: bool = False, **overrides) -> Frame:
+               mapped_ao_normals: bool = False, timed: bool = True, **overrides) -> Frame:
         """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
         keyword overrides use the flat setting names (`quality="high"`, `directions=8`).
         `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal, `baked_ao_out`
@@ -354,8 +358,11 @@ class Renderer:
         normal maps and the AO), not the method.
         `read_back`: True reads every image into the Frame; "color" the picture alone
         (Frame.color, Frame.ao and, with a transparent background, Frame.alpha; the others
-        stay None: what a plain `ssao render` and `ssao view` show); False none."""
+        stay None: what a plain `ssao render` and `ssao view` show); False none.
+        `timed`: fill Frame.timings (a timer query around each pass, whose result waits for the
+        pass: on llvmpipe about 2 ms of a 640x480 frame); False leaves it empty."""
         self.make_current()
+        self._timing = timed
         settings = settings or RenderSettings()
         if overrides:
             settings = settings.with_overrides(**overrides)

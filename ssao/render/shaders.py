@@ -242,6 +242,9 @@ class ShaderLibrary:
             raise UserError(f"shader folder not found: {self.root}")
         self._programs: dict[ProgramSpec, object] = {}
         self._texts: dict[ProgramSpec, str] = {}
+        # (spec, name) -> the source text in which that name was found declared but optimized
+        # away: set_uniforms searches each text once, not every frame (1 ms of a 640x480 frame)
+        self._declared: dict[tuple, str] = {}
         self._quads: dict[ProgramSpec, object] = {}
         self.last_error: str | None = None
         self.reloaded: list[ProgramSpec] = []  # specs whose program the last reload() replaced
@@ -292,8 +295,10 @@ class ShaderLibrary:
         for name, value in values.items():
             if name in prog:
                 prog[name].value = value
-            elif re.search(r"\buniform\b[^;]*\b" + re.escape(name) + r"\b", text) is None:
-                raise KeyError(f"uniform {name!r} is not declared in {spec.fragment or spec.compute}")
+            elif self._declared.get((spec, name)) is not text:
+                if re.search(r"\buniform\b[^;]*\b" + re.escape(name) + r"\b", text) is None:
+                    raise KeyError(f"uniform {name!r} is not declared in {spec.fragment or spec.compute}")
+                self._declared[(spec, name)] = text
         return prog
 
     def fullscreen(self, spec: ProgramSpec):
@@ -343,3 +348,4 @@ class ShaderLibrary:
             prog.release()
         self._programs.clear()
         self._texts.clear()
+        self._declared.clear()
