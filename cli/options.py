@@ -82,8 +82,10 @@ def add_render_options(p, *, size_default: str = "1600x1200") -> None:
                         "sample's green (default; the whitepaper's Show Diffuse)")
     g.add_argument("--no-diffuse", dest="diffuse", action="store_false", help="uniform white colour")
     g.add_argument("--cull-back-faces", dest="cull_back_faces", action="store_true", default=None,
-                   help="cull back faces of single-sided materials (glTF doubleSided false), as glTF "
-                        "viewers do (default: off, every face is drawn)")
+                   help="cull back faces of single-sided materials (glTF doubleSided false), as the glTF spec "
+                        "asks and glTF viewers do (default)")
+    g.add_argument("--no-cull-back-faces", dest="cull_back_faces", action="store_false",
+                   help="draw every face, single-sided or not (ssao before 2026-12-22)")
     g.add_argument("--background", default=None, metavar="COLOR",
                    help="what shows behind the scene: #rrggbb, a CSS colour name (white, steelblue...) or "
                         "transparent (RGBA output, alpha = the MSAA samples' coverage: straight in PNG and TIFF, "

@@ -43,9 +43,11 @@ def register(sub) -> None:
     g.add_argument("--radius-scale", type=float, default=None, metavar="S", help="multiplier on the radius (default: 1)")
     g.add_argument("--attenuation", type=float, default=None, metavar="W0",
                    help="W0 of the falloff weighting, 0..1 (default: 1)")
-    g.add_argument("--cull-back-faces", action="store_true",
-                   help="rays pass through back faces of single-sided materials, as `ssao render "
-                        "--cull-back-faces` leaves them out (alpha cut-outs are always seen through)")
+    g.add_argument("--cull-back-faces", dest="cull_back_faces", action="store_true", default=True,
+                   help="rays pass through back faces of single-sided materials, as `ssao render` culls them "
+                        "(default; alpha cut-outs are always seen through)")
+    g.add_argument("--no-cull-back-faces", dest="cull_back_faces", action="store_false",
+                   help="every face stops rays, as `ssao render --no-cull-back-faces` draws them")
     add_camera_options(g)
     p.set_defaults(func=run)
 

@@ -210,12 +210,28 @@ def test_back_face_culling_follows_double_sided(renderer, tmp_path, double_sided
     doc.node(mesh=quad(doc, -5.0, half=0.5, material=mat), scale=[-1.0, 1.0, 1.0], translation=[0.0, 0.0, 1.0])
     doc.camera()
     path = doc.write(tmp_path / "cull.glb")
-    plain = render(renderer, path, technique="none")
-    culled = render(renderer, path, technique="none", cull_back_faces=True)
+    plain = render(renderer, path, technique="none", cull_back_faces=False)  # --no-cull-back-faces
+    culled = render(renderer, path, technique="none")  # the default: glTF's culling
     big, small = pixel(1.2, 1.2, -5.0), pixel(0.0, 0.0, -4.0)
     assert plain.depth[big] > 0 and plain.depth[small] > 0
     assert (culled.depth[big] > 0) == double_sided
     assert culled.depth[small] == pytest.approx(4.0, rel=1e-4)
+
+
+def test_culling_is_the_default_and_no_cull_back_faces_draws_every_face():
+    """glTF's doubleSided false culls by default (render, view, batch and the truth alike);
+    --no-cull-back-faces turns it off, and a preset's value is overridden by either flag."""
+    from ssao.apps.plan import settings_from_args
+    from ssao.cli.main import build_parser
+
+    def render_cull(*flags):
+        return settings_from_args(build_parser().parse_args(["render", "room", *flags])).cull_back_faces
+
+    assert render_cull() is True and render_cull("--cull-back-faces") is True
+    assert render_cull("--no-cull-back-faces") is False
+    reference = build_parser().parse_args
+    assert reference(["reference", "room"]).cull_back_faces is True
+    assert reference(["reference", "room", "--no-cull-back-faces"]).cull_back_faces is False
 
 
 def test_obj_mtl_kd_and_map_kd(renderer, tmp_path):

@@ -172,8 +172,10 @@ def test_depth_matches_gl_pixel_for_pixel(renderer, name, ortho):
         base = scene.camera
         cam = Camera(pose=base.pose, kind="orthographic", ymag=0.35 * scene.diagonal)
     scene, cam = scene_camera(scene, cam)
-    frame = renderer.render(scene, cam, RenderSettings(width=w, height=h).with_overrides(blur=False))
-    rt = reference.reference_ao(scene, cam, w, h, radius=0.1, spp=1).depth
+    settings = RenderSettings(width=w, height=h).with_overrides(blur=False)
+    frame = renderer.render(scene, cam, settings)
+    # the truth sees what Scene3D draws: the single-sided back faces it culls are seen through
+    rt = reference.reference_ao(scene, cam, w, h, radius=0.1, spp=1, cull_back_faces=settings.cull_back_faces).depth
     assert (frame.depth > 0).any()
     bad = ((frame.depth > 0) != (rt > 0))
     both = (frame.depth > 0) & (rt > 0)

@@ -47,15 +47,19 @@ WIDTH, HEIGHT = 400, 300
 SCENES = ("nave", "room", "spheres", "thin")
 # The whitepaper's method per technique (on the bundled `whitepaper` preset, which does not
 # move with ssao's defaults).
+# Every face drawn (--no-cull-back-faces), as these references were made before ssao culled the
+# back faces of single-sided materials by default: they pin the engines; the default cases
+# below pin what users get.
+_ALL_FACES = dict(cull_back_faces=False)
 TECHNIQUES = {
-    "hbao-low": dict(technique="hbao", quality="low"),
-    "hbao-normal": dict(technique="hbao", quality="normal"),
-    "hbao-high": dict(technique="hbao", quality="high"),
-    "raymarch": dict(technique="raymarch"),
+    "hbao-low": dict(technique="hbao", quality="low", **_ALL_FACES),
+    "hbao-normal": dict(technique="hbao", quality="normal", **_ALL_FACES),
+    "hbao-high": dict(technique="hbao", quality="high", **_ALL_FACES),
+    "raymarch": dict(technique="raymarch", **_ALL_FACES),
     # The slice engines at the slices x steps of their first default levels, pinned by value
     # so that a later change of levels or defaults does not move these references.
-    "gtao-high": dict(technique="gtao", directions=4, steps=16),
-    "bitmask-medium": dict(technique="bitmask", directions=4, steps=8, thickness_fraction=0.2),
+    "gtao-high": dict(technique="gtao", directions=4, steps=16, **_ALL_FACES),
+    "bitmask-medium": dict(technique="bitmask", directions=4, steps=8, thickness_fraction=0.2, **_ALL_FACES),
 }
 # The defaults as users get them, pinned by value: `ssao render`'s default settings and the
 # bundled `accurate` preset. test_pinned_defaults_are_the_defaults fails when the defaults
@@ -64,7 +68,7 @@ DEFAULT_PINNED = dict(
     technique="bitmask", directions=2, steps=20, contrast=1.3, sample_power=1.75, radius_scale=1.0,
     thickness_fraction=0.1125, adaptive_thickness=True, falloff_range=0.2, thin_occluder_compensation=0.0,
     depth_layers=1, guard_band=0.3, seed=0, blur=True, blur_mode="detail", blur_radius=3,
-    blur_sharpness=2560.0, blur_normal_power=32.0, blur_res="ao", edge_threshold=0.02,
+    blur_sharpness=2560.0, blur_normal_power=32.0, blur_res="ao", edge_threshold=0.02, cull_back_faces=True,
 )
 ACCURATE_PINNED = dict(DEFAULT_PINNED, directions=4, steps=28, sample_power=2.0, thickness_fraction=0.0875,
                        depth_layers=2)

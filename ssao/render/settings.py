@@ -258,9 +258,10 @@ class RenderSettings:
     gtao: GTAOSettings = field(default_factory=GTAOSettings)
     blur: BlurSettings = field(default_factory=BlurSettings)
     msaa: MSAASettings = field(default_factory=MSAASettings)
-    # glTF doubleSided false asks for back faces to be culled; off by default: on closed meshes
-    # it changes only z-tie pixels, and the bundled scenes' references were made without it.
-    cull_back_faces: bool = False
+    # glTF doubleSided false: back faces are culled, as the glTF spec asks and glTF viewers (and
+    # pyrender) do. On closed meshes it changes only z-tie pixels, and it skips the rasterizing
+    # of hidden back faces (on llvmpipe a third of Scene3D on the nave). False draws every face.
+    cull_back_faces: bool = True
     # What shows behind the scene (ssao.images.color.parse_background): a colour, or "transparent"
     # for RGBA output with the MSAA coverage as alpha.
     background: str = "black"
