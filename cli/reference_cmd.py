@@ -43,6 +43,7 @@ def register(sub) -> None:
     g.add_argument("--radius-scale", type=float, default=None, metavar="S", help="multiplier on the radius (default: 1)")
     g.add_argument("--attenuation", type=float, default=None, metavar="W0",
                    help="W0 of the falloff weighting, 0..1 (default: 1)")
+    # default: RenderSettings.cull_back_faces (tests/test_materials.py keeps the two in step)
     g.add_argument("--cull-back-faces", dest="cull_back_faces", action="store_true", default=True,
                    help="rays pass through back faces of single-sided materials, as `ssao render` culls them "
                         "(default; alpha cut-outs are always seen through)")

@@ -229,8 +229,10 @@ def test_culling_is_the_default_and_no_cull_back_faces_draws_every_face():
 
     assert render_cull() is True and render_cull("--cull-back-faces") is True
     assert render_cull("--no-cull-back-faces") is False
+    from ssao.render.settings import RenderSettings
+
     reference = build_parser().parse_args
-    assert reference(["reference", "room"]).cull_back_faces is True
+    assert reference(["reference", "room"]).cull_back_faces is RenderSettings().cull_back_faces is True
     assert reference(["reference", "room", "--no-cull-back-faces"]).cull_back_faces is False
 
 

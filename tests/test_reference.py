@@ -456,8 +456,8 @@ def test_vertex_and_factor_alpha_cut_too():
 
 def test_culled_back_faces_are_seen_through_only_when_culling(renderer):
     """A single-sided ceiling whose front faces up: from below, the camera and the floor's
-    rays meet its back. With cull_back_faces (as `ssao render --cull-back-faces`) it is not
-    there for either; without, it is solid."""
+    rays meet its back. With cull_back_faces (the default, as `ssao render` culls it) it is not
+    there for either; without (`--no-cull-back-faces`), it is solid."""
     from ssao.render.settings import RenderSettings
 
     half = 20.0
@@ -468,10 +468,13 @@ def test_culled_back_faces_are_seen_through_only_when_culling(renderer):
     scene = textured_scene(floor, ceiling)
     down = with_clip(scene, Camera(pose=look_at((0.0, 0.5, 0.0), (0.0, 0.0, 0.0)), yfov=math.radians(50)))
     kw = dict(radius=2.0, spp=16)
-    assert reference.reference_ao(scene, down, 32, 24, cull_back_faces=True, **kw).ao.min() == 1.0
-    assert reference.reference_ao(scene, down, 32, 24, **kw).ao.mean() == pytest.approx(0.25, abs=0.08)
-    st = RenderSettings(width=32, height=24).with_overrides(cull_back_faces=True, radius=2.0)
+    assert reference.reference_ao(scene, down, 32, 24, **kw).ao.min() == 1.0  # the default culls, as render's
+    assert reference.reference_ao(scene, down, 32, 24, cull_back_faces=False, **kw).ao.mean() == \
+        pytest.approx(0.25, abs=0.08)
+    st = RenderSettings(width=32, height=24).with_overrides(radius=2.0)
     assert reference.reference_for(scene, down, st, spp=16).ao.min() == 1.0
+    st = st.with_overrides(cull_back_faces=False)
+    assert reference.reference_for(scene, down, st, spp=16).ao.mean() == pytest.approx(0.25, abs=0.08)
     # Looking up from the floor: through the ceiling's back to the background, as GL culls it.
     up = with_clip(scene, Camera(pose=look_at((0.0, 0.2, 0.0), (0.0, 1.0, 0.0), up=(0, 0, 1)), yfov=math.radians(50)))
     for cull in (False, True):

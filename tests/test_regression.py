@@ -46,7 +46,7 @@ SPREAD_FILE = REF_DIR / regression.SPREAD_FILE
 WIDTH, HEIGHT = 400, 300
 SCENES = ("nave", "room", "spheres", "thin")
 # The whitepaper's method per technique (on the bundled `whitepaper` preset, which does not
-# move with ssao's defaults).
+# move with ssao's AO defaults; every face drawn, below, as these references were made).
 # Every face drawn (--no-cull-back-faces), as these references were made before ssao culled the
 # back faces of single-sided materials by default: they pin the engines; the default cases
 # below pin what users get.

@@ -698,6 +698,42 @@ def test_steady_text_shows_a_new_value_at_most_every_refresh_and_a_lone_change_a
     assert app.steady_text("fps", "14 fps") == "13 fps"
 
 
+def test_a_render_is_timed_a_few_times_a_second_and_at_once_when_the_settings_change(monkeypatch):
+    """The view times a render's passes (a query per pass, which waits for it) every
+    PANEL_REFRESH_S / 2, and every render whose settings differ from the last timed one's, so
+    the panel never shows the times of other settings beside the frame it shows."""
+    from types import SimpleNamespace as NS
+
+    import ssao.apps.view as view
+
+    app = _app("room", *SIZE)
+    app.view_size = app.settings.size  # set when the window opens
+    calls = []
+
+    class Renderer:
+        def render(self, scene, camera, settings, timed=True, read_back=False):
+            calls.append(timed)
+            return NS(timings={"bitmask": 1.0} if timed else {}, radius=1.0)
+
+        def picture_texture(self):
+            return None
+
+    app.renderer = Renderer()
+    app.display = NS(encode=lambda picture, smooth: None, upload=lambda *a: None)
+    monkeypatch.setattr(app, "scene_and_camera", lambda: (None, None))
+    now = [1000.0]
+    monkeypatch.setattr(view.time, "perf_counter", lambda: now[0])
+    for _ in range(3):  # the camera spins, the settings stay: the first alone within the period
+        app.render(app.settings, preview=False)
+        now[0] += 0.01
+    app.render(app.settings.with_overrides(steps=4), preview=False)  # a slider moved: timed at once
+    app.render(app.settings.with_overrides(steps=4), preview=True)   # a preview of it: timed too
+    now[0] += view.PANEL_REFRESH_S / 2
+    app.render(app.settings.with_overrides(steps=4), preview=True)   # the period is up
+    assert calls == [True, False, False, True, True, True]
+    assert app.shown_timings == {"bitmask": 1.0}
+
+
 _COMPOSE_CHECK = """
 import sys
 import numpy as np

@@ -209,7 +209,7 @@ class _Blitter:
     copy_framebuffer copies whole framebuffers from the corner. A copy costs the window about
     0.1 ms on llvmpipe where a textured draw of the same pixels costs it 1.5 to 3.5."""
 
-    READ, DRAW, COLOR_BIT, NEAREST = 0x8CA8, 0x8CA9, 0x4000, 0x2600
+    READ, DRAW, COLOR_BIT, NEAREST, SAMPLE_BUFFERS = 0x8CA8, 0x8CA9, 0x4000, 0x2600, 0x80A8
 
     def __init__(self, get_proc_address):
         import ctypes
@@ -223,6 +223,12 @@ class _Blitter:
         u, i = ctypes.c_uint, ctypes.c_int
         self._bind = fn("glBindFramebuffer", u, u)
         self._blit = fn("glBlitFramebuffer", i, i, i, i, i, i, i, i, u, u)
+        get = fn("glGetIntegerv", u, ctypes.POINTER(i))
+        samples = i(0)
+        self._bind(self.DRAW, 0)
+        get(self.SAMPLE_BUFFERS, ctypes.byref(samples))
+        # a multisampled window (a driver's forced MSAA) takes no blit into it: draw instead
+        self.usable = samples.value == 0
 
     def blit(self, src_glo: int, src: tuple, dst: tuple) -> None:
         """Colour from (x0, y0, x1, y1) of framebuffer `src_glo` to (x0, y0, x1, y1) of the
@@ -234,6 +240,7 @@ class _Blitter:
 
 
 def chrome_signature(draw_data, picture_rect, vtx_bytes: int = 20, idx_bytes: int = 4):
+    # vtx_bytes, idx_bytes: sizeof(ImDrawVert), sizeof(ImDrawIdx) (imgui.VERTEX_SIZE, INDEX_SIZE)
     """What ImGui's `draw_data` draws, as bytes (the vertices, indices and commands of every
     list: equal bytes draw equal pixels), and whether any command draws over a pixel centre of
     `picture_rect` (x0, y0, x1, y1, window pixels from the top left; None: no picture), whose
@@ -331,7 +338,8 @@ class Display:
         if self.tex is None:
             return
         w, h = size
-        if blitter is not None and self.copyable and self.tex.size == (w, h) and self.fbo is not None:
+        if blitter is not None and blitter.usable and self.copyable and self.tex.size == (w, h) \
+                and self.fbo is not None:
             blitter.blit(self.fbo.glo, (0, 0, w, h), (0, fb_height, w, fb_height - h))
             self.ctx.screen.use()
             return
@@ -406,6 +414,7 @@ class ViewApp:
         self.render_times: list[float] = []       # wall time of each render, for the fps
         self._steady: dict[str, tuple[float, str]] = {}  # steady_text: name -> (when shown, text)
         self._timed_at = -math.inf                # perf_counter of the last timed render
+        self._timed_for = None                    # its (settings, preview)
         self.frames = self.renders = self.previews = 0
         self.drag = None                          # (button, x, y) of a drag in the view
         self.cursor = (0.0, 0.0)                  # the cursor as the events so far leave it
@@ -541,11 +550,14 @@ class ViewApp:
                 # The picture alone, without the frame's other images (a debug view reads them).
                 # Timed (a query around each pass, which waits for it) a few times a second:
                 # the panel shows them at most every PANEL_REFRESH_S (--timings: every frame).
-                timed = self.args.timings or t0 - self._timed_at >= PANEL_REFRESH_S / 2
+                # Any change of the settings (or preview to full) is timed at once, so the
+                # panel never shows another setting's times beside this frame.
+                timed = (self.args.timings or t0 - self._timed_at >= PANEL_REFRESH_S / 2
+                         or (settings, preview) != self._timed_for)
                 frame = self.renderer.render(scene, camera, settings, timed=timed, read_back=(
                     False if on_gpu else True if settings.debug_view else "color"))
                 if timed:
-                    self._timed_at = t0
+                    self._timed_at, self._timed_for = t0, (settings, preview)
             if on_gpu:
                 self.display.encode(self.renderer.picture_texture(), smooth)
             else:
@@ -1128,8 +1140,11 @@ class ViewApp:
         draw_data = imgui.get_draw_data()
         shown = self.display.tex is not None
         sig, over = (None, True)
-        if CACHE_CHROME:
-            sig, over = chrome_signature(draw_data, (0, 0, *self.view_size) if shown else None)
+        if fb_w <= 0 or fb_h <= 0:  # minimized: nothing to draw into
+            return
+        if CACHE_CHROME and self.blitter.usable:
+            sig, over = chrome_signature(draw_data, (0, 0, *self.view_size) if shown else None,
+                                         getattr(imgui, "VERTEX_SIZE", 20), getattr(imgui, "INDEX_SIZE", 4))
         if sig is None or over:
             self._chrome_sig = None
             ctx.screen.use()
@@ -1143,8 +1158,13 @@ class ViewApp:
             if chrome is not None:
                 chrome.color_attachments[0].release()
                 chrome.release()
-            self._chrome = chrome = ctx.framebuffer([ctx.texture((fb_w, fb_h), 4)])
-            self._chrome_sig = None
+            self._chrome = self._chrome_sig = None
+            tex = ctx.texture((fb_w, fb_h), 4)
+            try:
+                self._chrome = chrome = ctx.framebuffer([tex])
+            except Exception:
+                tex.release()
+                raise
         if sig != self._chrome_sig:
             chrome.use()
             ctx.viewport = (0, 0, fb_w, fb_h)

@@ -43,7 +43,7 @@ def scene_hash(scene) -> str:
 
 
 def reference_key(scene, camera, width, height, *, radius, spp, weighting, attenuation, seed,
-                  breakdown, cull_back_faces: bool = False) -> str:
+                  breakdown, cull_back_faces: bool = True) -> str:
     """The cache key of one reference (see the module docstring)."""
     h = hashlib.sha256()
     cam = (camera.kind, float(camera.yfov), float(camera.ymag), float(camera.znear), float(camera.zfar))
@@ -71,7 +71,7 @@ def _load(path: Path, meta: dict) -> ReferenceResult | None:
 
 def cache_path(scene, camera, width: int, height: int, *, radius: float, spp: int, weighting: str = "cosine",
                attenuation: float = 1.0, seed: int = 0, breakdown: bool = False,
-               cull_back_faces: bool = False) -> Path:
+               cull_back_faces: bool = True) -> Path:
     """Where the cache keeps this reference (it may not be there yet)."""
     key = reference_key(scene, camera, width, height, radius=radius, spp=spp, weighting=weighting,
                         attenuation=attenuation, seed=seed, breakdown=breakdown, cull_back_faces=cull_back_faces)
@@ -140,7 +140,7 @@ def plan_text(views: int, to_trace: int, width: int, height: int, *, spp: int, b
 def cached_reference(scene, camera, width: int, height: int, *, radius: float, spp: int = 1024,
                      weighting: str = "cosine", attenuation: float = 1.0, seed: int = 0,
                      breakdown: bool = False, progress: bool = False, use_cache: bool = True,
-                     log=None, cull_back_faces: bool = False, label: str | None = None
+                     log=None, cull_back_faces: bool = True, label: str | None = None
                      ) -> tuple[ReferenceResult, bool]:
     """(`reference.reference_ao` result, whether it came from the cache). Computes and stores
     it on a miss. `seconds` is the time the computation took when it was made."""

@@ -131,7 +131,7 @@ class Visibility:
     front: np.ndarray            # (F,) float64: +1, or -1 where the mesh is mirrored (its front winds clockwise)
 
     @staticmethod
-    def of(scene: Scene, cull_back_faces: bool = False) -> "Visibility | None":
+    def of(scene: Scene, cull_back_faces: bool = True) -> "Visibility | None":
         """The scene's Visibility; None where Scene3D draws every triangle whole from both
         sides (no cut-out material in use, no culling), so it is traced as solid triangles."""
         if scene.looks is None:
@@ -207,7 +207,7 @@ class _Tracer:
     Hits on what Scene3D does not draw (Visibility: cut-out texels, culled back faces) are
     passed through: the ray goes on from just past them."""
 
-    def __init__(self, scene: Scene, cull_back_faces: bool = False):
+    def __init__(self, scene: Scene, cull_back_faces: bool = True):
         rtcore_scene, TriangleMesh = _embree()
         verts, faces, base = [], [], 0
         for _, pos, idx in scene.meshes:
@@ -374,7 +374,7 @@ def _trace_primary(tracer: _Tracer, camera: Camera, width: int, height: int, pix
 
 
 def trace_depth(scene: Scene, camera: Camera, width: int, height: int, pixel_offset=(0.0, 0.0), *,
-                cull_back_faces: bool = False) -> np.ndarray:
+                cull_back_faces: bool = True) -> np.ndarray:
     """(H, W) float32 linear eye depth of the nearest surface through each pixel centre
     (0 = background): what `Frame.depth` holds, by ray tracing instead of rasterizing
     (`cull_back_faces` as the render setting)."""
@@ -418,7 +418,7 @@ def classify_points(points: np.ndarray, camera: Camera, depth: np.ndarray, radiu
 def reference_ao(scene: Scene, camera: Camera, width: int, height: int, *, radius: float, spp: int = 64,
                  weighting: str = "cosine", attenuation: float = 1.0, seed: int = 0,
                  progress: bool = False, breakdown: bool = False,
-                 cull_back_faces: bool = False, label: str | None = None) -> ReferenceResult:
+                 cull_back_faces: bool = True, label: str | None = None) -> ReferenceResult:
     """Ray-traced AO of `scene` seen by `camera` (with clip planes, as from
     `pipeline.scene_camera`) at width x height pixels. See the module docstring.
     `breakdown` also splits the occlusion by where the occluder lies (`classify_points`);

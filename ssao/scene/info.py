@@ -20,7 +20,7 @@ def _material(m: mt.Material) -> dict:
         does = f"BLEND drawn as a cut-out below alpha {mt.BLEND_CUTOFF:g} (no blending)"
     else:
         does = "opaque"
-    does += "; double-sided" if m.double_sided else "; single-sided (back faces culled only with --cull-back-faces)"
+    does += "; double-sided" if m.double_sided else "; single-sided (back faces culled, unless --no-cull-back-faces)"
     if m.unlit:
         does += "; unlit (KHR_materials_unlit: its base colour, unshaded)"
     if m.normal_map is not None:
