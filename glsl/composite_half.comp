@@ -9,7 +9,9 @@
 // band's); the colour, depth and normal images and the output may cover only part of that
 // (u_image_origin, u_out_origin: where their texel 0 lies).
 // Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl),
-// GBUFFER_GRID (the AO texels' normals from the AO-resolution G-buffer, u_grid_normal).
+// GBUFFER_GRID (the AO texels' normals from the AO-resolution G-buffer, u_grid_normal),
+// ENCODE_SRGB8 (an opaque picture's PNG bytes too, into u_encoded, top row first: what
+// encode.frag makes of the output, without a pass of its own).
 layout(local_size_x = 64, local_size_y = 1) in;  // ssao/render/passes/composite.py's BLOCK
 #include "common/view.glsl"
 #include "common/detail_weight.glsl"
@@ -24,6 +26,10 @@ uniform ivec4 u_region;      // the full-res pixels to write (x, y, w, h; x and 
 uniform ivec2 u_image_origin;  // pixel of u_color, u_depth and u_normal's texel 0
 uniform ivec2 u_out_origin;    // pixel of u_out's texel 0 (u_ao's: common/upsample.glsl's u_ao_origin)
 layout(rgba32f, binding = 0) uniform writeonly image2D u_out;  // RGB colour x AO, A the AO
+#ifdef ENCODE_SRGB8
+#include "common/srgb8.glsl"
+layout(rgba8, binding = 1) uniform writeonly image2D u_encoded;  // u_out's size, top row first
+#endif
 #ifdef GBUFFER_GRID
 uniform sampler2D u_grid_normal;  // the AO texels' normals: texel c that of pixel 2c
 #define TEXEL_NORMAL(q) texelFetch(u_grid_normal, (q) >> 1, 0)
@@ -69,7 +75,12 @@ void shade(ivec2 c, ivec2 o, ivec2 hi, vec4 a, vec4 d, ivec2 q[4], vec3 nq[4], v
     }
     ao = mix(1.0, ao, u_use_ao);
     vec4 col = texelFetch(u_color, pi, 0);  // premultiplied by the coverage
-    imageStore(u_out, p - u_out_origin, vec4(col.rgb * ao + (1.0 - col.a) * u_background, ao));
+    vec3 rgb = col.rgb * ao + (1.0 - col.a) * u_background;
+    ivec2 t = p - u_out_origin;
+    imageStore(u_out, t, vec4(rgb, ao));
+#ifdef ENCODE_SRGB8
+    imageStore(u_encoded, ivec2(t.x, imageSize(u_encoded).y - 1 - t.y), srgb8_pixel(rgb));
+#endif
 }
 
 void main() {

@@ -272,6 +272,33 @@ def test_an_untimed_render_is_the_same_picture_without_the_pass_times(renderer):
         assert renderer.render(scene, width=96, height=72, half_res=half).timings  # timed again by default
 
 
+def test_the_half_res_composite_writes_the_pictures_png_bytes_where_asked(renderer):
+    """render(encode_into=tex): the half-res detail composite (ssao view's default path) also
+    writes the opaque picture's PNG bytes, top row first, into tex (Frame.encoded): the bytes
+    ssao.images.color.encode_srgb8 makes of the picture read back. Elsewhere (the full-res
+    fragment composite) tex is left alone and Frame.encoded is False."""
+    from ssao.images.color import encode_srgb8
+    from ssao.scene.scene import load_scene
+
+    scene, (w, h) = load_scene("nave"), (96, 72)
+    tex = renderer.ctx.texture((w, h), 4, dtype="f1")
+    try:
+        for half, background in ((True, "black"), (True, "steelblue"), (False, "black")):
+            tex.write(bytes([7]) * (w * h * 4))
+            f = renderer.render(scene, width=w, height=h, half_res=half, background=background,
+                                encode_into=tex, read_back="color")
+            got = np.frombuffer(tex.read(), np.uint8).reshape(h, w, 4)
+            assert f.encoded == half
+            if half:
+                assert np.array_equal(got[..., :3], encode_srgb8(f.color)) and (got[..., 3] == 255).all()
+            else:
+                assert (got == 7).all()
+        with pytest.raises(ValueError, match="encode_into"):
+            renderer.render(scene, width=w + 2, height=h, half_res=True, encode_into=tex)
+    finally:
+        tex.release()
+
+
 def test_info_json_without_a_scene_describes_the_renderer():
     import json
 

@@ -711,15 +711,15 @@ def test_a_render_is_timed_a_few_times_a_second_and_at_once_when_the_settings_ch
     calls = []
 
     class Renderer:
-        def render(self, scene, camera, settings, timed=True, read_back=False):
+        def render(self, scene, camera, settings, timed=True, read_back=False, encode_into=None):
             calls.append(timed)
-            return NS(timings={"bitmask": 1.0} if timed else {}, radius=1.0)
+            return NS(timings={"bitmask": 1.0} if timed else {}, radius=1.0, encoded=False)
 
         def picture_texture(self):
             return None
 
     app.renderer = Renderer()
-    app.display = NS(encode=lambda picture, smooth: None, upload=lambda *a: None)
+    app.display = NS(encode=lambda picture, smooth: None, upload=lambda *a: None, target=lambda size, smooth: None)
     monkeypatch.setattr(app, "scene_and_camera", lambda: (None, None))
     now = [1000.0]
     monkeypatch.setattr(view.time, "perf_counter", lambda: now[0])

@@ -181,29 +181,6 @@ void main() {
 """
 
 
-# The PNG's bytes of an opaque picture on the GPU: ssao.color.encode_srgb8's table, looked up
-# by the same index (the float32's bits less the 12 lowest, after NaN -> 0 and a clip to
-# [0, 1]), in integer arithmetic so that no float rule of the compiler can change it. Texel
-# q (top row first) is the composite's texel of row H-1-q.y (bottom row first), as the read-back flips it.
-_ENCODE_FS = """#version 450 core
-uniform sampler2D u_picture;  // the composite: linear RGB x AO, bottom row first
-uniform sampler2D u_table;    // the 8-bit sRGB table, 512 entries a row
-layout(location = 0) out vec4 o_color;
-float encode(float x) {
-    uint b = floatBitsToUint(x);
-    // NaN and anything negative (-0 and -inf too) -> 0; above 1.0 (+inf too) -> 1.0
-    b = ((b & 0x7fffffffu) > 0x7f800000u || (b & 0x80000000u) != 0u) ? 0u : min(b, 0x3f800000u);
-    uint i = b >> 12;
-    return texelFetch(u_table, ivec2(i & 511u, i >> 9), 0).r;
-}
-void main() {
-    ivec2 q = ivec2(gl_FragCoord.xy);
-    vec3 c = texelFetch(u_picture, ivec2(q.x, textureSize(u_picture, 0).y - 1 - q.y), 0).rgb;
-    o_color = vec4(encode(c.r), encode(c.g), encode(c.b), 1.0);
-}
-"""
-
-
 class _Blitter:
     """glBlitFramebuffer between a moderngl framebuffer and the window, by rectangle: moderngl's
     copy_framebuffer copies whole framebuffers from the corner. A copy costs the window about
@@ -280,13 +257,13 @@ def chrome_signature(draw_data, picture_rect, vtx_bytes: int = 20, idx_bytes: in
 class Display:
     """The 8-bit view image as a texture and the program that draws it into the window."""
 
-    def __init__(self, ctx):
-        self.ctx = ctx
+    def __init__(self, ctx, lib):
+        self.ctx, self.lib = ctx, lib  # lib: the Renderer's ShaderLibrary (glsl/encode.frag)
         self.prog = ctx.program(vertex_shader=_BLIT_VS, fragment_shader=_BLIT_FS)
         self.vao = ctx.vertex_array(self.prog, [])
         self.tex = None
         self.fbo = None      # over tex, for encode()
-        self.encoder = None  # (program, vertex array, table texture), made on first use
+        self.table = None    # glsl/common/srgb8.glsl's table, made on first use
         self.copyable = False  # tex holds an opaque encode() at 1:1: draw() may copy it (_Blitter)
 
     def _texture(self, w: int, h: int, c: int, smooth: bool) -> None:
@@ -306,19 +283,28 @@ class Display:
         self.tex.write(np.ascontiguousarray(pixels).tobytes())
         self.copyable = False
 
+    def target(self, size: tuple[int, int], smooth: bool):
+        """The texture a render may write its picture's PNG bytes into (Renderer.render's
+        encode_into) to be shown at 1:1: the one shown now, where it has that size; None
+        otherwise (then encode() makes it, and the last picture stays until a render succeeds)."""
+        if smooth or self.tex is None or self.tex.size != tuple(size) or self.tex.components != 4:
+            return None
+        return self.tex
+
+    def encoded(self) -> None:
+        """target() now holds a picture's bytes, written by the render's composite."""
+        self.copyable = True
+
     def encode(self, picture, smooth: bool) -> None:
         """Show the opaque composite texture `picture` (Renderer.picture_texture) as its PNG's
-        bytes, without reading it back: the same pixels as upload(png_pixels(main_image(...)))."""
-        if self.encoder is None:
-            from ..images.color import srgb8_table
+        bytes, without reading it back: the same pixels as upload(png_pixels(main_image(...)))
+        (glsl/encode.frag)."""
+        from ..render.passes.common import fullscreen_spec
+        from ..render.passes.composite import srgb8_table_texture
 
-            table = srgb8_table()
-            rows = -(-table.size // 512)
-            lut = self.ctx.texture((512, rows), 1, np.pad(table, (0, rows * 512 - table.size)).tobytes(),
-                                   dtype="f1", alignment=1)
-            prog = self.ctx.program(vertex_shader=_BLIT_VS, fragment_shader=_ENCODE_FS)
-            self.encoder = (prog, self.ctx.vertex_array(prog, []), lut)
-        prog, vao, lut = self.encoder
+        if self.table is None:
+            self.table = srgb8_table_texture(self.ctx)
+        spec = fullscreen_spec("encode.frag")
         w, h = picture.size
         self._texture(w, h, 4, smooth)
         if self.fbo is None:
@@ -326,10 +312,9 @@ class Display:
         self.fbo.use()
         self.ctx.viewport = (0, 0, w, h)
         picture.use(0)
-        lut.use(1)
-        prog["u_picture"].value = 0
-        prog["u_table"].value = 1
-        vao.render(vertices=3)
+        self.table.use(1)
+        self.lib.set_uniforms(spec, {"u_picture": 0, "u_srgb8_table": 1})
+        self.lib.fullscreen(spec).render(vertices=3)
         self.copyable = not smooth
 
     def draw(self, fb_height: int, size: tuple[int, int], blitter: "_Blitter | None" = None) -> None:
@@ -358,9 +343,10 @@ class Display:
 
     def release(self) -> None:
         self._release_texture()
-        for obj in (self.vao, self.prog, *(self.encoder or ())):
-            obj.release()
-        self.encoder = None
+        for obj in (self.vao, self.prog, self.table):
+            if obj is not None:
+                obj.release()
+        self.table = None
 
 
 class ViewApp:
@@ -554,11 +540,16 @@ class ViewApp:
                 # panel never shows another setting's times beside this frame.
                 timed = (self.args.timings or t0 - self._timed_at >= PANEL_REFRESH_S / 2
                          or (settings, preview) != self._timed_for)
-                frame = self.renderer.render(scene, camera, settings, timed=timed, read_back=(
+                # The picture's bytes written by the composite itself where it can (the half-res
+                # detail composite), into the texture shown: no encode pass.
+                target = self.display.target(settings.size, smooth) if on_gpu else None
+                frame = self.renderer.render(scene, camera, settings, timed=timed, encode_into=target, read_back=(
                     False if on_gpu else True if settings.debug_view else "color"))
                 if timed:
                     self._timed_at, self._timed_for = t0, (settings, preview)
-            if on_gpu:
+            if on_gpu and frame.encoded:
+                self.display.encoded()
+            elif on_gpu:
                 self.display.encode(self.renderer.picture_texture(), smooth)
             else:
                 pixels = png_pixels(main_image(frame, settings))
@@ -1035,7 +1026,7 @@ class ViewApp:
         try:
             self.renderer = Renderer(ctx=self.ctx, glsl_dir=args.glsl_dir)
             self.renderer.check(self.settings)  # a bad --msaa or --size before the first frame
-            self.display = Display(self.ctx)
+            self.display = Display(self.ctx, self.renderer.lib)
             self.blitter = _Blitter(self.glfw.get_proc_address)
             self._start_watch()
             return self._loop()

@@ -53,6 +53,8 @@ class Frame:
     timings: dict = field(default_factory=dict)  # pass name -> GPU ms
     camera: Camera | None = None
     radius: float = 0.0
+    # render(encode_into=...): the composite wrote the picture's PNG bytes into that texture
+    encoded: bool = False
 
     @property
     def background(self) -> np.ndarray:
@@ -186,6 +188,7 @@ class Renderer:
         self.ao_stage = AOStage(self.ctx, self.lib)
         self._queries: dict = {}
         self._timing = True  # render(timed=...)
+        self._srgb8_table = None  # render(encode_into=...)'s table, made on first use
         self.last_inputs: dict | None = None  # the last frame's AO inputs (ao_inputs)
 
     # --- capabilities -------------------------------------------------------------------
@@ -348,7 +351,7 @@ class Renderer:
     # --- rendering ----------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,
                *, read_back: bool = True, bent_normals: bool = False, baked_ao_out: bool = False,
-               mapped_ao_normals: bool = False, timed: bool = True, **overrides) -> Frame:
+               mapped_ao_normals: bool = False, timed: bool = True, encode_into=None, **overrides) -> Frame:
         """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
         keyword overrides use the flat setting names (`quality="high"`, `directions=8`).
         `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal, `baked_ao_out`
@@ -360,7 +363,11 @@ class Renderer:
         (Frame.color, Frame.ao and, with a transparent background, Frame.alpha; the others
         stay None: what a plain `ssao render` and `ssao view` show); False none.
         `timed`: fill Frame.timings (a timer query around each pass, whose result waits for the
-        pass: on llvmpipe about 2 ms of a 640x480 frame); False leaves it empty."""
+        pass: on llvmpipe about 2 ms of a 640x480 frame); False leaves it empty.
+        `encode_into`: an RGBA8 texture of the requested size in this Renderer's context, for an
+        opaque picture's PNG bytes, top row first (what ssao view shows): the half-res detail
+        composite writes them as it composites (Frame.encoded True); elsewhere it is left alone
+        (Frame.encoded False) and picture_texture() holds the picture to encode."""
         self.make_current()
         self._timing = timed
         settings = settings or RenderSettings()
@@ -434,14 +441,23 @@ class Renderer:
                             "normal": ao_normal, "layer2": (t["depth2"], t["normal2"]) if layers > 1 else None,
                             "gbuffer_grid": grid is not None}
         background = settings.background_color
-        self._timed("composite", timings, lambda: composite_pass.run(
+        encoded = None
+        if encode_into is not None and not background.transparent:
+            if tuple(encode_into.size) != tuple(settings.size):
+                raise ValueError(f"encode_into is {encode_into.size}, the picture {settings.size}")
+            if self._srgb8_table is None:
+                self._srgb8_table = composite_pass.srgb8_table_texture(self.ctx)
+            encoded = (encode_into, self._srgb8_table)
+        wrote = []
+        self._timed("composite", timings, lambda: wrote.append(composite_pass.run(
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,
             t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam,
             background=background.rgb, region=crop, full_size=(w, h), image_origin=crop[:2] if grid else (0, 0),
-            grid_normal=t["grid_normal"] if grid else None))
+            grid_normal=t["grid_normal"] if grid else None, encoded=encoded)))
         # The crop of the scene's targets: all of them without the band's pixels.
         scene_crop = (0, 0, *settings.size) if grid else crop
-        frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius)
+        frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius,
+                      encoded=bool(wrote and wrote[0]))
         if read_back == "color":
             self._read_back(frame, t, crop, scene_crop, use_ao, edges, background, composite_only=True)
         elif read_back:
@@ -531,6 +547,9 @@ class Renderer:
             if hasattr(q, "release"):
                 q.release()
         self._queries.clear()
+        if self._srgb8_table is not None:
+            self._srgb8_table.release()
+            self._srgb8_table = None
         self.lib.release()
         if self._own_ctx and self.ctx is not None:
             self.ctx.release()

@@ -2,6 +2,8 @@
 edge pixels; with --blur-mode detail, by the detail weights of glsl/common/detail_weight.glsl)."""
 from __future__ import annotations
 
+import numpy as np
+
 from .. import constants
 from ..shaders import ProgramSpec
 from .blur import pow2_define
@@ -25,14 +27,28 @@ def computes(ctx) -> bool:
     return USE_COMPUTE and ctx.version_code >= 430
 
 
+def srgb8_table_texture(ctx):
+    """ssao.images.color.srgb8_table as an R8 texture of 512 texels a row, for
+    glsl/common/srgb8.glsl (the caller releases it)."""
+    from ...images.color import srgb8_table
+
+    table = srgb8_table()
+    rows = -(-table.size // 512)
+    return ctx.texture((512, rows), 1, np.pad(table, (0, rows * 512 - table.size)).tobytes(), dtype="f1",
+                       alignment=1)
+
+
 def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, edges=None, *,
         normal=None, normal_ms=None, camera=None, background=(0.0, 0.0, 0.0), region=None, full_size=None,
-        image_origin=(0, 0), grid_normal=None) -> None:
+        image_origin=(0, 0), grid_normal=None, encoded=None) -> bool:
     """Into `fbo` (the size of `region`, the pixels kept: x, y, w, h of the images the AO
     was computed over, `full_size`; default all of `depth`). `background`: linear RGB added
     where the colour's coverage (its alpha) is short of 1. `image_origin`: the pixel where
     `color`, `depth` and `normal` start (they may cover the region alone: a half-res AO's
-    split G-buffer, whose AO-resolution normals are `grid_normal`; composite_half.comp)."""
+    split G-buffer, whose AO-resolution normals are `grid_normal`; composite_half.comp).
+    `encoded` = (an RGBA8 texture of the region's size, the srgb8_table_texture): where the
+    composite runs as composite_half.comp it also writes the opaque picture's PNG bytes there,
+    top row first, and returns True; elsewhere it returns False and leaves it."""
     full_size = tuple(full_size or depth.size)
     region = tuple(int(v) for v in (region or (0, 0, *full_size)))
     upsample = use_ao and ao_scale > 1
@@ -56,28 +72,36 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
             if grid_normal is not None:
                 textures["u_grid_normal"] = grid_normal
             uniforms["u_image_origin"] = tuple(int(v) for v in image_origin)
-            return _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, grid_normal is not None)
+            _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, grid_normal is not None, encoded)
+            return encoded is not None
     draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0, detail and camera.is_ortho,
                               pow2_define(blur, detail)), fbo, textures, uniforms, viewport=(0, 0, *region[2:]))
+    return False
 
 
 def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None,
-              gbuffer_grid: bool = False) -> ProgramSpec:
+              gbuffer_grid: bool = False, encode: bool = False) -> ProgramSpec:
     return ProgramSpec.make(compute="composite_half.comp", DETAIL_NORMAL_WEIGHT=int(normal_weight),
-                            DETAIL_ORTHO=int(ortho), **(pow2 or {}), **({"GBUFFER_GRID": 1} if gbuffer_grid else {}))
+                            DETAIL_ORTHO=int(ortho), **(pow2 or {}), **({"GBUFFER_GRID": 1} if gbuffer_grid else {}),
+                            **({"ENCODE_SRGB8": 1} if encode else {}))
 
 
-def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False) -> None:
+def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False, encoded=None) -> None:
     """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) of
-    `region` into `fbo`'s colour target."""
-    spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid)
+    `region` into `fbo`'s colour target (and the PNG bytes into `encoded`'s texture: run)."""
+    spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid,
+                     encoded is not None)
     out = fbo.color_attachments[0]
+    if encoded is not None:
+        textures = {**textures, "u_srgb8_table": encoded[1]}
     values = {**origin_uniforms(lib.get(spec), out, textures), **uniforms, "u_region": region}
     for unit, (name, tex) in enumerate(textures.items()):
         tex.use(location=unit)
         values[name] = unit
     prog = lib.set_uniforms(spec, values)
     out.bind_to_image(0, read=False, write=True)
+    if encoded is not None:
+        encoded[0].bind_to_image(1, read=False, write=True)
     x, y, w, h = region
     groups = (-(-((w + 1) // 2) // BLOCK[0]), -(-((h + 1) // 2) // BLOCK[1]))
     prog.run(*groups)
