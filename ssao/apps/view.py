@@ -265,6 +265,7 @@ class Display:
         self.fbo = None      # over tex, for encode()
         self.table = None    # glsl/common/srgb8.glsl's table, made on first use
         self.copyable = False  # tex holds an opaque encode() at 1:1: draw() may copy it (_Blitter)
+        self.has_image = False  # tex holds a picture (target() may have just made it)
 
     def _texture(self, w: int, h: int, c: int, smooth: bool) -> None:
         import moderngl
@@ -272,6 +273,7 @@ class Display:
         if self.tex is None or self.tex.size != (w, h) or self.tex.components != c:
             self._release_texture()
             self.tex = self.ctx.texture((w, h), c, dtype="f1", alignment=1)
+            self.has_image = False  # until a picture is written into it
             if c == 1:
                 self.tex.swizzle = "RRR1"
         self.tex.filter = (moderngl.LINEAR, moderngl.LINEAR) if smooth else (moderngl.NEAREST, moderngl.NEAREST)
@@ -281,19 +283,28 @@ class Display:
         h, w, c = pixels.shape
         self._texture(w, h, c, smooth)
         self.tex.write(np.ascontiguousarray(pixels).tobytes())
-        self.copyable = False
+        self.copyable, self.has_image = False, True
 
     def target(self, size: tuple[int, int], smooth: bool):
         """The texture a render may write its picture's PNG bytes into (Renderer.render's
-        encode_into) to be shown at 1:1: the one shown now, where it has that size; None
-        otherwise (then encode() makes it, and the last picture stays until a render succeeds)."""
-        if smooth or self.tex is None or self.tex.size != tuple(size) or self.tex.components != 4:
+        encode_into) to be shown at 1:1 (None for a scaled view: encode() then). Made here at
+        `size`, from the first frame on (a program compiled later would be timed as a frame);
+        a new one shows nothing until a picture is written into it."""
+        if smooth:
             return None
+        self._texture(*size, 4, False)
+        if self.fbo is None:
+            self.fbo = self.ctx.framebuffer([self.tex])
         return self.tex
 
     def encoded(self) -> None:
         """target() now holds a picture's bytes, written by the render's composite."""
-        self.copyable = True
+        self.copyable, self.has_image = True, True
+
+    @property
+    def shows(self) -> bool:
+        """Whether draw() draws a picture."""
+        return self.tex is not None and self.has_image
 
     def encode(self, picture, smooth: bool) -> None:
         """Show the opaque composite texture `picture` (Renderer.picture_texture) as its PNG's
@@ -315,12 +326,12 @@ class Display:
         self.table.use(1)
         self.lib.set_uniforms(spec, {"u_picture": 0, "u_srgb8_table": 1})
         self.lib.fullscreen(spec).render(vertices=3)
-        self.copyable = not smooth
+        self.copyable, self.has_image = not smooth, True
 
     def draw(self, fb_height: int, size: tuple[int, int], blitter: "_Blitter | None" = None) -> None:
         """Into the window's top left corner at `size`: copied by `blitter` where the texture
         is an opaque picture at that size (its rows flipped by the copy), else drawn."""
-        if self.tex is None:
+        if not self.shows:
             return
         w, h = size
         if blitter is not None and blitter.usable and self.copyable and self.tex.size == (w, h) \
@@ -1129,7 +1140,7 @@ class ViewApp:
         draw took about 7 ms of a 65 ms frame at 640x480; the copy takes about 0.1."""
         imgui, ctx = self.imgui, self.ctx
         draw_data = imgui.get_draw_data()
-        shown = self.display.tex is not None
+        shown = self.display.shows
         sig, over = (None, True)
         if fb_w <= 0 or fb_h <= 0:  # minimized: nothing to draw into
             return
