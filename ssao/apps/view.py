@@ -217,13 +217,14 @@ class _Blitter:
 
 
 def chrome_signature(draw_data, picture_rect, vtx_bytes: int = 20, idx_bytes: int = 4):
-    # vtx_bytes, idx_bytes: sizeof(ImDrawVert), sizeof(ImDrawIdx) (imgui.VERTEX_SIZE, INDEX_SIZE)
     """What ImGui's `draw_data` draws, as bytes (the vertices, indices and commands of every
     list: equal bytes draw equal pixels), and whether any command draws over a pixel centre of
     `picture_rect` (x0, y0, x1, y1, window pixels from the top left; None: no picture), whose
     pixels change with every render: the box of its triangles' vertices within its clip
     rectangle (a window's background is clipped to the whole window, not to its own rect).
-    None for the bytes where a texture waits for an update, which the next draw makes."""
+    None for the bytes where a texture waits for an update, which the next draw makes.
+    `vtx_bytes`, `idx_bytes`: sizeof(ImDrawVert) and sizeof(ImDrawIdx) (imgui.VERTEX_SIZE,
+    imgui.INDEX_SIZE)."""
     import ctypes
 
     for tex in draw_data.textures or ():
@@ -292,10 +293,14 @@ class Display:
         a new one shows nothing until a picture is written into it."""
         if smooth:
             return None
-        self._texture(*size, 4, False)
+        self._picture_target(*size, False)
+        return self.tex
+
+    def _picture_target(self, w: int, h: int, smooth: bool) -> None:
+        """tex as an RGBA8 picture of w x h, and fbo over it."""
+        self._texture(w, h, 4, smooth)
         if self.fbo is None:
             self.fbo = self.ctx.framebuffer([self.tex])
-        return self.tex
 
     def encoded(self) -> None:
         """target() now holds a picture's bytes, written by the render's composite."""
@@ -317,9 +322,7 @@ class Display:
             self.table = srgb8_table_texture(self.ctx)
         spec = fullscreen_spec("encode.frag")
         w, h = picture.size
-        self._texture(w, h, 4, smooth)
-        if self.fbo is None:
-            self.fbo = self.ctx.framebuffer([self.tex])
+        self._picture_target(w, h, smooth)
         self.fbo.use()
         self.ctx.viewport = (0, 0, w, h)
         picture.use(0)
@@ -412,6 +415,7 @@ class ViewApp:
         self._steady: dict[str, tuple[float, str]] = {}  # steady_text: name -> (when shown, text)
         self._timed_at = -math.inf                # perf_counter of the last timed render
         self._timed_for = None                    # its (settings, preview)
+        self._chrome = self._chrome_sig = None    # compose's kept panel and its draw data's bytes
         self.frames = self.renders = self.previews = 0
         self.drag = None                          # (button, x, y) of a drag in the view
         self.cursor = (0.0, 0.0)                  # the cursor as the events so far leave it
@@ -1138,12 +1142,12 @@ class ViewApp:
         each frame; where ImGui draws over the image (a popup, a tooltip) or cannot be compared,
         everything is drawn straight into the window. On llvmpipe the clear and the panel's
         draw took about 7 ms of a 65 ms frame at 640x480; the copy takes about 0.1."""
+        if fb_w <= 0 or fb_h <= 0:  # minimized: nothing to draw into
+            return
         imgui, ctx = self.imgui, self.ctx
         draw_data = imgui.get_draw_data()
         shown = self.display.shows
         sig, over = (None, True)
-        if fb_w <= 0 or fb_h <= 0:  # minimized: nothing to draw into
-            return
         if CACHE_CHROME and self.blitter.usable:
             sig, over = chrome_signature(draw_data, (0, 0, *self.view_size) if shown else None,
                                          getattr(imgui, "VERTEX_SIZE", 20), getattr(imgui, "INDEX_SIZE", 4))
@@ -1155,12 +1159,9 @@ class ViewApp:
             self.display.draw(fb_h, self.view_size, self.blitter)
             imgui.backends.opengl3_render_draw_data(draw_data)
             return
-        chrome = getattr(self, "_chrome", None)
+        chrome = self._chrome
         if chrome is None or chrome.size != (fb_w, fb_h):
-            if chrome is not None:
-                chrome.color_attachments[0].release()
-                chrome.release()
-            self._chrome = self._chrome_sig = None
+            self._release_chrome()
             tex = ctx.texture((fb_w, fb_h), 4)
             try:
                 self._chrome = chrome = ctx.framebuffer([tex])
@@ -1183,10 +1184,9 @@ class ViewApp:
         self.display.draw(fb_h, self.view_size, self.blitter)
 
     def _release_chrome(self) -> None:
-        chrome = getattr(self, "_chrome", None)
-        if chrome is not None:
-            chrome.color_attachments[0].release()
-            chrome.release()
+        if self._chrome is not None:
+            self._chrome.color_attachments[0].release()
+            self._chrome.release()
         self._chrome = self._chrome_sig = None
 
     def _save_window(self, path, fb_w, fb_h) -> None:

@@ -94,6 +94,13 @@ def render_size(settings: RenderSettings) -> tuple[int, int]:
     return settings.width + 2 * gx, settings.height + 2 * gy
 
 
+def band_crop(settings: RenderSettings) -> tuple[int, int, int, int]:
+    """The requested pixels (x, y, w, h) in the centre of the image the passes run at
+    (render_size): all of it without a guard band."""
+    w, h = render_size(settings)
+    return (w - settings.width) // 2, (h - settings.height) // 2, settings.width, settings.height
+
+
 def ao_gbuffer(settings: RenderSettings, samples: int, mapped_ao_normals: bool = False,
                triangles: int | None = None) -> bool:
     """Whether a frame's AO reads a G-buffer drawn at its own resolution (GBUFFER_GRID of
@@ -143,9 +150,8 @@ def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool 
         return False
     if triangles is None:
         return True
-    w, h = render_size(settings)
-    crop = ((w - settings.width) // 2, (h - settings.height) // 2, settings.width, settings.height)
-    region = AOStage.regions((w, h), settings, crop)["ao"]  # what the colour draw covers
+    # what the colour draw then covers
+    region = AOStage.regions(render_size(settings), settings, band_crop(settings))["ao"]
     return second_draw_pays(settings, triangles, region[2] * region[3])
 
 
@@ -330,9 +336,9 @@ class Renderer:
         self._order_view = None
 
     def _timed(self, name, timings, fn):
-        if not self._timing:  # render(timed=False)
-            fn()
-            return
+        """fn() under the timer query of pass `name` (unless render(timed=False)); its result."""
+        if not self._timing:
+            return fn()
         q = self._queries.get(name)
         if q is None:
             q = self._queries[name] = self.ctx.query(time=True)
@@ -341,12 +347,13 @@ class Renderer:
             _ = q.elapsed
         t0 = time.perf_counter()
         with q:
-            fn()
+            out = fn()
         ns = q.elapsed
         if ns >= 0xFFFFFFFF:  # llvmpipe: invalid result when the draw JIT-compiles; use wall time
             self.ctx.finish()
             ns = (time.perf_counter() - t0) * 1e9
         timings[name] = ns / 1e6
+        return out
 
     # --- rendering ----------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,
@@ -380,7 +387,7 @@ class Renderer:
         # the read-back crops the requested pixels out of its centre.
         w, h = render_size(settings)
         banded = (w, h) != settings.size
-        crop = ((w - settings.width) // 2, (h - settings.height) // 2, settings.width, settings.height)
+        crop = band_crop(settings)
         view_cam = widened(camera, settings.height, h) if banded else camera
         ao_s = settings.ao
         layers = ao_s.depth_layers
@@ -448,16 +455,15 @@ class Renderer:
             if self._srgb8_table is None:
                 self._srgb8_table = composite_pass.srgb8_table_texture(self.ctx)
             encoded = (encode_into, self._srgb8_table)
-        wrote = []
-        self._timed("composite", timings, lambda: wrote.append(composite_pass.run(
+        wrote = self._timed("composite", timings, lambda: composite_pass.run(
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,
             t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam,
             background=background.rgb, region=crop, full_size=(w, h), image_origin=crop[:2] if grid else (0, 0),
-            grid_normal=t["grid_normal"] if grid else None, encoded=encoded)))
+            grid_normal=t["grid_normal"] if grid else None, encoded=encoded))
         # The crop of the scene's targets: all of them without the band's pixels.
         scene_crop = (0, 0, *settings.size) if grid else crop
         frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius,
-                      encoded=bool(wrote and wrote[0]))
+                      encoded=wrote)
         if read_back == "color":
             self._read_back(frame, t, crop, scene_crop, use_ao, edges, background, composite_only=True)
         elif read_back:
