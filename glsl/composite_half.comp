@@ -11,7 +11,9 @@
 // Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl),
 // GBUFFER_GRID (the AO texels' normals from the AO-resolution G-buffer, u_grid_normal),
 // ENCODE_SRGB8 (an opaque picture's PNG bytes too, into u_encoded, top row first: what
-// encode.frag makes of the output, without a pass of its own).
+// encode.frag makes of the output, without a pass of its own), ENCODE_ONLY (with ENCODE_SRGB8:
+// those bytes alone, u_out not written: a caller that shows the bytes and reads nothing else;
+// each float pixel's store cost about a tenth of the pass on llvmpipe).
 layout(local_size_x = 64, local_size_y = 1) in;  // ssao/render/passes/composite.py's BLOCK
 #include "common/view.glsl"
 #include "common/detail_weight.glsl"
@@ -77,7 +79,9 @@ void shade(ivec2 c, ivec2 o, ivec2 hi, vec4 a, vec4 d, ivec2 q[4], vec3 nq[4], v
     vec4 col = texelFetch(u_color, pi, 0);  // premultiplied by the coverage
     vec3 rgb = col.rgb * ao + (1.0 - col.a) * u_background;
     ivec2 t = p - u_out_origin;
+#ifndef ENCODE_ONLY
     imageStore(u_out, t, vec4(rgb, ao));
+#endif
 #ifdef ENCODE_SRGB8
     imageStore(u_encoded, ivec2(t.x, imageSize(u_encoded).y - 1 - t.y), srgb8_pixel(rgb));
 #endif

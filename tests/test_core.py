@@ -299,6 +299,37 @@ def test_the_half_res_composite_writes_the_pictures_png_bytes_where_asked(render
         tex.release()
 
 
+def test_keep_picture_false_writes_the_same_bytes_and_no_linear_picture(renderer):
+    """render(encode_into=tex, keep_picture=False), what ssao view runs: the same PNG bytes as
+    with the picture kept, and the linear picture left unwritten (picture_texture() None; the
+    old contents of its texture stay). A read-back, or a composite that does not write the
+    bytes (full res), keeps the picture all the same."""
+    from ssao.scene.scene import load_scene
+
+    scene, (w, h) = load_scene("nave"), (96, 72)
+    tex = renderer.ctx.texture((w, h), 4, dtype="f1")
+    try:
+        kept = renderer.render(scene, width=w, height=h, half_res=True, encode_into=tex, read_back=False)
+        want = tex.read()
+        picture = renderer.picture_texture()
+        assert kept.encoded and picture is not None
+        before = picture.read()
+        tex.write(bytes(len(want)))
+        f = renderer.render(scene, width=w, height=h, half_res=True, steps=3, encode_into=tex, keep_picture=False,
+                            read_back=False)
+        assert f.encoded and renderer.picture_texture() is None
+        assert picture.read() == before  # a different frame (steps=3), not written into it
+        renderer.render(scene, width=w, height=h, half_res=True, encode_into=tex, keep_picture=False, read_back=False)
+        assert tex.read() == want
+        f = renderer.render(scene, width=w, height=h, half_res=True, encode_into=tex, keep_picture=False,
+                            read_back="color")
+        assert renderer.picture_texture() is not None and f.color is not None and tex.read() == want
+        f = renderer.render(scene, width=w, height=h, encode_into=tex, keep_picture=False, read_back=False)
+        assert not f.encoded and renderer.picture_texture() is not None
+    finally:
+        tex.release()
+
+
 def test_info_json_without_a_scene_describes_the_renderer():
     import json
 

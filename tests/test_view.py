@@ -677,6 +677,12 @@ def test_chrome_signature_says_when_imgui_draws_over_the_picture_and_when_it_cha
     # with no picture shown nothing is over it; a texture waiting for its update is never kept
     assert not chrome_signature(_draw_data([*panel, (100, 100, 300, 200, screen, 0)]), None)[1]
     assert chrome_signature(_draw_data(panel, status=3), picture) == (None, True)
+    # `known` (the last answer) stands for the same bytes and rectangle, and for nothing else
+    popup = _draw_data([*panel, (100, 100, 300, 200, screen, 0xFF404040)])
+    psig, pover = chrome_signature(popup, picture)
+    assert chrome_signature(popup, picture, known=(psig, picture, False)) == (psig, False)  # taken as given
+    assert chrome_signature(popup, (600, 0, 640, 50), known=(psig, picture, True)) == (psig, False)  # measured
+    assert chrome_signature(_draw_data(panel), picture, known=(psig, picture, True)) == (sig, False)
 
 
 def test_steady_text_shows_a_new_value_at_most_every_refresh_and_a_lone_change_at_once(monkeypatch):
@@ -711,7 +717,7 @@ def test_a_render_is_timed_a_few_times_a_second_and_at_once_when_the_settings_ch
     calls = []
 
     class Renderer:
-        def render(self, scene, camera, settings, timed=True, read_back=False, encode_into=None):
+        def render(self, scene, camera, settings, timed=True, read_back=False, encode_into=None, keep_picture=True):
             calls.append(timed)
             return NS(timings={"bitmask": 1.0} if timed else {}, radius=1.0, encoded=False)
 

@@ -216,7 +216,7 @@ class _Blitter:
         self._bind(self.READ, 0)
 
 
-def chrome_signature(draw_data, picture_rect, vtx_bytes: int = 20, idx_bytes: int = 4):
+def chrome_signature(draw_data, picture_rect, vtx_bytes: int = 20, idx_bytes: int = 4, known=None):
     """What ImGui's `draw_data` draws, as bytes (the vertices, indices and commands of every
     list: equal bytes draw equal pixels), and whether any command draws over a pixel centre of
     `picture_rect` (x0, y0, x1, y1, window pixels from the top left; None: no picture), whose
@@ -224,35 +224,45 @@ def chrome_signature(draw_data, picture_rect, vtx_bytes: int = 20, idx_bytes: in
     rectangle (a window's background is clipped to the whole window, not to its own rect).
     None for the bytes where a texture waits for an update, which the next draw makes.
     `vtx_bytes`, `idx_bytes`: sizeof(ImDrawVert) and sizeof(ImDrawIdx) (imgui.VERTEX_SIZE,
-    imgui.INDEX_SIZE)."""
+    imgui.INDEX_SIZE). `known`: (bytes, picture_rect, over) of an earlier call, whose answer
+    stands for the same bytes and rectangle (the boxes are not measured again)."""
     import ctypes
 
     for tex in draw_data.textures or ():
         if tex.status != 0:  # ImTextureStatus_OK: the backend has work to do in the next draw
             return None, True
-    parts, over = [], False
+    parts, lists = [], []
     for dl in draw_data.cmd_lists:
         v, ix = dl.vtx_buffer, dl.idx_buffer
         vb = ctypes.string_at(v.data_address(), v.size() * vtx_bytes)
         ib = ctypes.string_at(ix.data_address(), ix.size() * idx_bytes)
         parts += [vb, ib]
-        pos = np.frombuffer(vb, np.float32).reshape(-1, vtx_bytes // 4)[:, :2] if picture_rect else None
-        idx = np.frombuffer(ib, np.uint32 if idx_bytes == 4 else np.uint16) if picture_rect else None
+        cmds = []
         for cmd in dl.cmd_buffer:
             r = cmd.clip_rect
+            cmds.append(((r.x, r.y, r.z, r.w), cmd.elem_count, cmd.idx_offset, cmd.vtx_offset))
             parts.append(repr((r.x, r.y, r.z, r.w, cmd.elem_count, cmd.idx_offset, cmd.vtx_offset,
                                cmd.get_tex_id())).encode())
-            if pos is None or over or not cmd.elem_count:
-                continue
-            p = pos[idx[cmd.idx_offset:cmd.idx_offset + cmd.elem_count].astype(np.int64) + cmd.vtx_offset]
-            x0, y0 = np.maximum(p.min(axis=0), (r.x, r.y))
-            x1, y1 = np.minimum(p.max(axis=0), (r.z, r.w))
-            px0, py0, px1, py1 = picture_rect
-            over = bool(x0 < px1 - 0.5 and x1 > px0 + 0.5 and y0 < py1 - 0.5 and y1 > py0 + 0.5)
+        lists.append((vb, ib, cmds))
     d = draw_data
     parts.append(repr((d.display_pos.x, d.display_pos.y, d.display_size.x, d.display_size.y,
                        d.framebuffer_scale.x, d.framebuffer_scale.y)).encode())
-    return b"\0".join(parts), over
+    sig = b"\0".join(parts)
+    if known is not None and known[0] == sig and known[1] == picture_rect:
+        return sig, known[2]
+    over = False
+    for vb, ib, cmds in lists if picture_rect else ():
+        pos = np.frombuffer(vb, np.float32).reshape(-1, vtx_bytes // 4)[:, :2]
+        idx = np.frombuffer(ib, np.uint32 if idx_bytes == 4 else np.uint16)
+        for (rx0, ry0, rx1, ry1), count, offset, vtx in cmds:
+            if over or not count:
+                continue
+            p = pos[idx[offset:offset + count].astype(np.int64) + vtx]
+            x0, y0 = np.maximum(p.min(axis=0), (rx0, ry0))
+            x1, y1 = np.minimum(p.max(axis=0), (rx1, ry1))
+            px0, py0, px1, py1 = picture_rect
+            over = bool(x0 < px1 - 0.5 and x1 > px0 + 0.5 and y0 < py1 - 0.5 and y1 > py0 + 0.5)
+    return sig, over
 
 
 class Display:
@@ -416,6 +426,7 @@ class ViewApp:
         self._timed_at = -math.inf                # perf_counter of the last timed render
         self._timed_for = None                    # its (settings, preview)
         self._chrome = self._chrome_sig = None    # compose's kept panel and its draw data's bytes
+        self._chrome_known = None  # chrome_signature's last answer, for its `known`
         self.frames = self.renders = self.previews = 0
         self.drag = None                          # (button, x, y) of a drag in the view
         self.cursor = (0.0, 0.0)                  # the cursor as the events so far leave it
@@ -558,8 +569,11 @@ class ViewApp:
                 # The picture's bytes written by the composite itself where it can (the half-res
                 # detail composite), into the texture shown: no encode pass.
                 target = self.display.target(settings.size, smooth) if on_gpu else None
-                frame = self.renderer.render(scene, camera, settings, timed=timed, encode_into=target, read_back=(
-                    False if on_gpu else True if settings.debug_view else "color"))
+                # Nothing reads the linear picture once its bytes are written (a screenshot
+                # renders again): keep_picture=False skips it.
+                frame = self.renderer.render(scene, camera, settings, timed=timed, encode_into=target,
+                                             keep_picture=False, read_back=(
+                                                 False if on_gpu else True if settings.debug_view else "color"))
                 if timed:
                     self._timed_at, self._timed_for = t0, (settings, preview)
             if on_gpu and frame.encoded:
@@ -1149,8 +1163,10 @@ class ViewApp:
         shown = self.display.shows
         sig, over = (None, True)
         if CACHE_CHROME and self.blitter.usable:
-            sig, over = chrome_signature(draw_data, (0, 0, *self.view_size) if shown else None,
-                                         getattr(imgui, "VERTEX_SIZE", 20), getattr(imgui, "INDEX_SIZE", 4))
+            rect = (0, 0, *self.view_size) if shown else None
+            sig, over = chrome_signature(draw_data, rect, getattr(imgui, "VERTEX_SIZE", 20),
+                                         getattr(imgui, "INDEX_SIZE", 4), known=self._chrome_known)
+            self._chrome_known = (sig, rect, over) if sig is not None else None
         if sig is None or over:
             self._chrome_sig = None
             ctx.screen.use()

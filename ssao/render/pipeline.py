@@ -195,6 +195,7 @@ class Renderer:
         self._queries: dict = {}
         self._timing = True  # render(timed=...)
         self._srgb8_table = None  # render(encode_into=...)'s table, made on first use
+        self._picture_kept = True  # whether the last render wrote picture_texture() (keep_picture)
         self.last_inputs: dict | None = None  # the last frame's AO inputs (ao_inputs)
 
     # --- capabilities -------------------------------------------------------------------
@@ -358,7 +359,8 @@ class Renderer:
     # --- rendering ----------------------------------------------------------------------
     def render(self, scene: Scene, camera: Camera | None = None, settings: RenderSettings | None = None,
                *, read_back: bool = True, bent_normals: bool = False, baked_ao_out: bool = False,
-               mapped_ao_normals: bool = False, timed: bool = True, encode_into=None, **overrides) -> Frame:
+               mapped_ao_normals: bool = False, timed: bool = True, encode_into=None, keep_picture: bool = True,
+               **overrides) -> Frame:
         """Render one frame. `camera` defaults to the scene's (or a framing of its bounds);
         keyword overrides use the flat setting names (`quality="high"`, `directions=8`).
         `bent_normals` (techniques gtao and bitmask) also fills Frame.bent_normal, `baked_ao_out`
@@ -374,7 +376,10 @@ class Renderer:
         `encode_into`: an RGBA8 texture of the requested size in this Renderer's context, for an
         opaque picture's PNG bytes, top row first (what ssao view shows): the half-res detail
         composite writes them as it composites (Frame.encoded True); elsewhere it is left alone
-        (Frame.encoded False) and picture_texture() holds the picture to encode."""
+        (Frame.encoded False) and picture_texture() holds the picture to encode.
+        `keep_picture`: False (with `encode_into` and no read-back) skips the linear picture
+        where the composite writes the bytes, so picture_texture() is None until the next
+        render; elsewhere it is kept (the bytes still need it)."""
         self.make_current()
         self._timing = timed
         settings = settings or RenderSettings()
@@ -455,11 +460,13 @@ class Renderer:
             if self._srgb8_table is None:
                 self._srgb8_table = composite_pass.srgb8_table_texture(self.ctx)
             encoded = (encode_into, self._srgb8_table)
+        encode_only = encoded is not None and not keep_picture and not read_back
         wrote = self._timed("composite", timings, lambda: composite_pass.run(
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,
             t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam,
             background=background.rgb, region=crop, full_size=(w, h), image_origin=crop[:2] if grid else (0, 0),
-            grid_normal=t["grid_normal"] if grid else None, encoded=encoded))
+            grid_normal=t["grid_normal"] if grid else None, encoded=encoded, encode_only=encode_only))
+        self._picture_kept = not (wrote and encode_only)
         # The crop of the scene's targets: all of them without the band's pixels.
         scene_crop = (0, 0, *settings.size) if grid else crop
         frame = Frame(None, None, None, None, None, None, timings=timings, camera=camera, radius=radius,
@@ -532,8 +539,9 @@ class Renderer:
     def picture_texture(self):
         """The last frame's composite target, in this Renderer's context: linear RGB x AO in
         RGB, the AO in A, float32, bottom row first, the requested size (the crop). What
-        Frame.color and Frame.ao are read from; valid until the next render."""
-        return self._targets.get("out_color")
+        Frame.color and Frame.ao are read from; valid until the next render. None where that
+        render did not keep it (render(keep_picture=False))."""
+        return self._targets.get("out_color") if self._picture_kept else None
 
     def make_current(self) -> None:
         """Make this Renderer's context current: creating or releasing another context

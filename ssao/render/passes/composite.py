@@ -40,7 +40,7 @@ def srgb8_table_texture(ctx):
 
 def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, edges=None, *,
         normal=None, normal_ms=None, camera=None, background=(0.0, 0.0, 0.0), region=None, full_size=None,
-        image_origin=(0, 0), grid_normal=None, encoded=None) -> bool:
+        image_origin=(0, 0), grid_normal=None, encoded=None, encode_only=False) -> bool:
     """Into `fbo` (the size of `region`, the pixels kept: x, y, w, h of the images the AO
     was computed over, `full_size`; default all of `depth`). `background`: linear RGB added
     where the colour's coverage (its alpha) is short of 1. `image_origin`: the pixel where
@@ -48,7 +48,8 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
     split G-buffer, whose AO-resolution normals are `grid_normal`; composite_half.comp).
     `encoded` = (an RGBA8 texture of the region's size, the srgb8_table_texture): where the
     composite runs as composite_half.comp it also writes the opaque picture's PNG bytes there,
-    top row first, and returns True; elsewhere it returns False and leaves it."""
+    top row first, and returns True; elsewhere it returns False and leaves it. With
+    `encode_only` it then writes those bytes alone, and `fbo` is left as it was."""
     full_size = tuple(full_size or depth.size)
     region = tuple(int(v) for v in (region or (0, 0, *full_size)))
     upsample = use_ao and ao_scale > 1
@@ -72,7 +73,8 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
             if grid_normal is not None:
                 textures["u_grid_normal"] = grid_normal
             uniforms["u_image_origin"] = tuple(int(v) for v in image_origin)
-            _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, grid_normal is not None, encoded)
+            _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, grid_normal is not None, encoded,
+                        encode_only)
             return encoded is not None
     draw_fullscreen(lib, spec(upsample, samples, detail, blur.normal_power > 0, detail and camera.is_ortho,
                               pow2_define(blur, detail)), fbo, textures, uniforms, viewport=(0, 0, *region[2:]))
@@ -80,17 +82,19 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
 
 
 def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None,
-              gbuffer_grid: bool = False, encode: bool = False) -> ProgramSpec:
+              gbuffer_grid: bool = False, encode: bool = False, encode_only: bool = False) -> ProgramSpec:
     return ProgramSpec.make(compute="composite_half.comp", DETAIL_NORMAL_WEIGHT=int(normal_weight),
                             DETAIL_ORTHO=int(ortho), **(pow2 or {}), **({"GBUFFER_GRID": 1} if gbuffer_grid else {}),
-                            **({"ENCODE_SRGB8": 1} if encode else {}))
+                            **({"ENCODE_SRGB8": 1} if encode else {}),
+                            **({"ENCODE_ONLY": 1} if encode and encode_only else {}))
 
 
-def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False, encoded=None) -> None:
+def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False, encoded=None,
+                encode_only=False) -> None:
     """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) of
     `region` into `fbo`'s colour target (and the PNG bytes into `encoded`'s texture: run)."""
     spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid,
-                     encoded is not None)
+                     encoded is not None, encode_only)
     out = fbo.color_attachments[0]
     if encoded is not None:
         textures = {**textures, "u_srgb8_table": encoded[1]}
