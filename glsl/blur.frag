@@ -21,7 +21,9 @@
 // bits: 1, the output's third channel gets each pixel's normal texel, packed
 // (common/packed_normal.glsl: the X pass's, for the Y pass); 2, the taps' normals come from
 // u_ao's third channel instead of u_normal (the Y pass; the X pass where the AO pass carried
-// them): one fetch a tap where two cost the blur a fifth of its time, BENCHMARKS.md attempt 87).
+// them): one fetch a tap where two cost the blur a fifth of its time, BENCHMARKS.md attempt 87;
+// 4, with 2 and AO_RES, the output's third channel passes the centre texel's on (the Y pass, for
+// composite_half.comp's one fetch a texel).
 uniform sampler2D u_ao;        // RG: AO, its depth (0 = background)
 // Under a guard band the AO stage's targets hold only the region its later passes read
 // (ao_stage.pass_regions): their texel 0 is this texel of the grid they belong to (0: all).
@@ -47,7 +49,7 @@ uniform sampler2DMS u_normal_ms;
 #ifndef CARRY_NORMALS
 #define CARRY_NORMALS 0
 #endif
-#if (CARRY_NORMALS & 1) != 0
+#if (CARRY_NORMALS & 5) != 0
 layout(location = 0) out vec4 o_ao;  // (AO, depth, the normal texel packed, 0)
 #else
 layout(location = 0) out vec2 o_ao;
@@ -136,6 +138,8 @@ vec3 centre_normal(ivec2 pc, float zc) {
 void emit(float ao, float zc, ivec2 pc) {
 #if (CARRY_NORMALS & 1) != 0
     o_ao = vec4(ao, zc, pack_normal(texelFetch(u_normal, gbuffer_texel(pc), 0).xyz), 0.0);
+#elif (CARRY_NORMALS & 4) != 0
+    o_ao = vec4(ao, zc, 0.0, 0.0);  // bit 4 comes with the detail mode, whose AO_RES path passes its centre's on
 #else
     o_ao = vec2(ao, zc);
 #endif
@@ -159,10 +163,15 @@ void main() {
     ivec4 box = ivec4(u_ao_origin, u_ao_origin + textureSize(u_ao, 0));
     ivec2 p = ivec2(gl_FragCoord.xy) + u_out_origin;
 #if AO_RES
-    float zc = texelFetch(u_ao, p - u_ao_origin, 0).g;
+    vec4 centre = texelFetch(u_ao, p - u_ao_origin, 0);
+    float zc = centre.g;
 #if DETAIL
     ivec2 pc = source_pixel(p);
+#if (CARRY_NORMALS & 4) != 0
+    o_ao = vec4(blur_detail(p, pc, zc, centre_normal(pc, zc), box, box), zc, centre.b, 0.0);
+#else
     emit(blur_detail(p, pc, zc, centre_normal(pc, zc), box, box), zc, pc);
+#endif
 #else
     emit(blur_at(p, zc, box, box), zc, p);
 #endif

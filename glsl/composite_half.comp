@@ -10,6 +10,8 @@
 // (u_image_origin, u_out_origin: where their texel 0 lies).
 // Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl),
 // GBUFFER_GRID (the AO texels' normals from the AO-resolution G-buffer, u_grid_normal),
+// AO_NORMALS (the AO texels' normals from u_ao's third channel, packed: the blur's Y pass carries
+// them, the same texels; one fetch a texel where two cost the pass a seventh),
 // ENCODE_SRGB8 (an opaque picture's PNG bytes too, into u_encoded, top row first: what
 // encode.frag makes of the output, without a pass of its own), ENCODE_ONLY (with ENCODE_SRGB8:
 // those bytes alone, u_out not written: a caller that shows the bytes and reads nothing else;
@@ -32,7 +34,9 @@ layout(rgba32f, binding = 0) uniform writeonly image2D u_out;  // RGB colour x A
 #include "common/srgb8.glsl"
 layout(rgba8, binding = 1) uniform writeonly image2D u_encoded;  // u_out's size, top row first
 #endif
-#ifdef GBUFFER_GRID
+#ifdef AO_NORMALS
+#include "common/packed_normal.glsl"
+#elif defined(GBUFFER_GRID)
 uniform sampler2D u_grid_normal;  // the AO texels' normals: texel c that of pixel 2c
 #define TEXEL_NORMAL(q) texelFetch(u_grid_normal, (q) >> 1, 0)
 #else
@@ -99,12 +103,20 @@ void main() {
     vec3 nq[4];
     for (int i = 0; i < 4; ++i) {
         ivec2 t = min(c + OFF[i], end - 1);  // clamped as the gather is
+#ifdef AO_NORMALS
+        vec4 v = texelFetch(u_ao, t - u_ao_origin, 0);
+#else
         vec2 v = texelFetch(u_ao, t - u_ao_origin, 0).rg;
+#endif
         a[i] = v.x;
         d[i] = v.y;
         q[i] = min(t * 2, u_full_size - 1);
 #if DETAIL_NORMAL_WEIGHT
+#ifdef AO_NORMALS
+        nq[i] = unpack_normal(v.z);  // texel t's normal: that of pixel q[i] = 2t, as the G-buffer's
+#else
         nq[i] = TEXEL_NORMAL(q[i]).xyz;
+#endif
 #endif
     }
     vec4 ray_k = ray_coefficients();

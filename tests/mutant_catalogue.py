@@ -197,6 +197,11 @@ GLSL = [
     g("blur-y-own-normals-shifted", "blur.frag", "        vec3 n_tap = unpack_normal(t4.z);",
       "        vec3 n_tap = unpack_normal(t4.z) * vec3(1.0, 1.0, 0.5);",
       "the detail blur's carried tap normals bent (z halved)"),
+    # issue 21, seventh session: the Y pass hands the composite its normals; the view's bytes alone
+    g("blur-y-hands-on-no-normal", "blur.frag", "zc, centre.b, 0.0);", "zc, 0.0, 0.0);",
+      "the Y pass hands the half-res composite empty normals"),
+    g("composite-half-carried-normal-z-halved", "composite_half.comp", "nq[i] = unpack_normal(v.z);",
+      "nq[i] = unpack_normal(v.z) * vec3(1.0, 1.0, 0.5);", "the half-res composite's carried texel normals bent"),
 ]
 
 
@@ -304,6 +309,10 @@ PYTHON = [
     p("view-steady-text-stuck", "ssao/apps/view.py", "        if shown[1] != text and now - shown[0] >= PANEL_REFRESH_S:",
       "        if shown[1] != text and now - shown[0] >= 100 * PANEL_REFRESH_S:", "the panel's numbers never refresh",
       "test_view.py"),
+    p("render-encode-only-always", "ssao/render/pipeline.py",
+      "        encode_only = encoded is not None and not keep_picture and not read_back\n",
+      "        encode_only = encoded is not None\n", "the linear picture is skipped whenever the bytes are written",
+      "test_core.py"),
     p("render-untimed-sticks", "ssao/render/pipeline.py", "        self._timing = timed\n",
       "        self._timing = self._timing and timed\n", "after one render(timed=False) no frame is timed again",
       "test_core.py"),

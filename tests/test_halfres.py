@@ -261,3 +261,28 @@ def test_the_ao_resolution_gbuffer_is_drawn_only_where_the_second_draw_pays(rend
         assert ("scene3d_ao" in frame.timings) == drawn and ("grid_depth" in renderer._targets) == drawn
         assert ("thickness" in frame.timings) == (not drawn)
     assert load_scene("room").triangle_count <= most < load_scene("nave").triangle_count  # one of each
+
+
+@pytest.mark.parametrize("name,grid", [("room", True), ("nave", False)])
+def test_the_blur_hands_the_composite_its_texels_normals_bit_for_bit(renderer, name, grid, monkeypatch):
+    """A half-res AO blurred at its own resolution comes out of the Y pass with each texel's
+    normal packed in its third channel (RGBA32F), and composite_half.comp reads a texel's AO,
+    depth and normal in one fetch (AO_NORMALS): the same picture, bit for bit, as fetching
+    those normals from the G-buffer, on the AO-resolution G-buffer's path and on the
+    prepass's."""
+    import ssao.render.pipeline as pipeline
+    from ssao.render.passes import composite
+    from ssao.render.passes.common import packed_normals_in
+
+    scene, cam = scene_camera(load_scene(name))
+    s = RenderSettings(width=160, height=120).with_overrides(half_res=True)
+    assert pipeline.ao_gbuffer(s, 1, triangles=scene.triangle_count) == grid
+    frames = {}
+    for carry in (False, True):
+        monkeypatch.setattr(pipeline, "AO_CARRY_OUT", carry)
+        frames[carry] = renderer.render(scene, cam, s, read_back="color")
+        assert packed_normals_in(renderer.ao_stage._t["ao_blur"]) == carry
+    assert composite.AO_NORMALS
+    assert np.array_equal(frames[True].color, frames[False].color)
+    assert np.array_equal(frames[True].ao, frames[False].ao)
+    assert frames[True].ao.min() < 0.9  # occluded somewhere: the normal weights mattered

@@ -7,6 +7,7 @@ from . import constants
 from ..errors import UserError
 from .settings import NORMAL_TECHNIQUES, SLICE_TECHNIQUES
 from .passes import bitmask as bitmask_pass
+from .passes.common import packed_normals_in
 from .passes import blur as blur_pass
 from .passes import edges as edges_pass
 from .passes import gtao as gtao_pass
@@ -62,15 +63,16 @@ class AOStage:
 
     def _targets(self, size, boxes: dict, edges: bool, full_copy: bool, bent: bool = False,
                  slab=None, normals: bool = False, blur: bool = True, carry: bool = False,
-                 ao_carry: bool = False):
+                 ao_carry: bool = False, out_carry: bool = False):
         """`boxes`: the texels (x, y, w, h) the raw AO ("ao"), the blur's X pass ("blur_x") and
         its output ("blur_y") hold in their grids (all of it, or under a guard band what the
         later passes read: pass_regions): each target is that big, `texture.extra` its (x, y)
         (passes.common.origin). `slab`: None, or the size of the bitmask's thickness prepass
         target. `blur`: whether the blur's targets are needed; `carry`: the X pass's target
         holds the normals too (RGBA32F: blur_pass.carries_normals); `ao_carry`: the AO pass's
-        target too (the slice engines')."""
-        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur, carry, ao_carry)
+        target too (the slice engines'); `out_carry`: the Y pass's too (for the composite)."""
+        key = (size, tuple(sorted(boxes.items())), edges, full_copy, bent, slab, normals, blur, carry, ao_carry,
+               out_carry)
         if key != self._key:
             self._release_targets()
             c, t = self.ctx, {}
@@ -83,7 +85,8 @@ class AOStage:
             t["ao_raw"] = region(boxes["ao"], 4 if ao_carry else 2)
             names = ["ao_raw"]
             if blur:
-                t["ao_tmp"], t["ao_blur"] = region(boxes["blur_x"], 4 if carry else 2), region(boxes["blur_y"])
+                t["ao_tmp"] = region(boxes["blur_x"], 4 if carry else 2)
+                t["ao_blur"] = region(boxes["blur_y"], 4 if out_carry else 2)
                 names += ["ao_tmp", "ao_blur"]
             if full_copy:  # blurred at the AO's resolution, upsampled for the caller
                 t["ao_full"] = c.texture(size, 2, dtype="f4")
@@ -130,7 +133,7 @@ class AOStage:
 
     def run(self, depth, normal, camera, settings, radius, timed, depth_ms=None, use_normals=True,
             full_size_blur=False, bent_normals=False, normal_ms=None, layer2=None, crop=None, full_size=None,
-            march_depth=None, snorm_normals=False):
+            march_depth=None, snorm_normals=False, carry_out=False):
         """AO for `depth` (R32F linear eye depth, 0 = background) and `normal` (GL eye space).
         Returns (ao texture, full-res pixels per AO texel, edge texture or None).
         `timed(name, fn)` runs a pass under a timer. A half-res AO blurred at its own
@@ -148,7 +151,10 @@ class AOStage:
         `march_depth`: the full-res bitmask's march depth, drawn already at `depth`'s size
         (the pipeline's, where march_drawn says so): no prepass either. `snorm_normals`:
         `normal` holds 8-bit signed normalized texels (the pipeline's), so the detail blur's X
-        pass may hand them to its Y pass (blur_pass.carries_normals)."""
+        pass may hand them to its Y pass (blur_pass.carries_normals); with `carry_out` as well,
+        a half-res AO blurred at its own resolution comes back with them too (RGBA32F, the
+        normal texel packed in the third channel: common/packed_normal.glsl), so that the
+        composite reads a texel's AO, depth and normal in one fetch (passes.common.packed_normals_in)."""
         lib = self.lib
         size = tuple(full_size or depth.size)
         gbuffer_grid = full_size is not None
@@ -174,12 +180,13 @@ class AOStage:
         carry = (settings.blur.enabled and snorm_normals and use_normals and not rebuild
                  and blur_pass.carries_normals(settings.blur, True))
         ao_carry = carry and ao.technique in (*SLICE_TECHNIQUES, "hbao")  # the engines that write it
+        out_carry = carry and carry_out and ao_res_blur and not full_size_blur
         if march_depth is not None and (gbuffer_grid or grid or not slab):
             raise ValueError("a drawn march depth feeds the full-res bitmask with adaptive thickness alone")
         prepass = slab and not gbuffer_grid and march_depth is None
         t = self._targets(size, boxes, use_edges, ao_res_blur and settings.blur.enabled and full_size_blur,
                           bent_normals, (aosize if grid else size) if prepass else None, rebuild,
-                          settings.blur.enabled, carry, ao_carry)
+                          settings.blur.enabled, carry, ao_carry, out_carry)
         self._march_depth = depth if gbuffer_grid else march_depth if march_depth is not None else t.get("slab")
         if rebuild:  # depth only: these engines have no no-normals path, so normals come from depth
             timed("normals", lambda: normals_pass.run(lib, t["fbo_normal"], depth, camera, size))
@@ -218,11 +225,12 @@ class AOStage:
         # The detail mode's geometry: normals (None on the no-normals path) and the camera.
         geo = {"normal": normal if use_normals else None, "normal_ms": normal_ms, "camera": camera,
                "full_size": size, "gbuffer_grid": gbuffer_grid, "carry_normals": carry, "ao_carries": ao_carry}
+        y_geo = {**geo, "carry_out": out_carry}
         if ao_res_blur:
             timed("blur_x", lambda: blur_pass.run(lib, t["fbo_ao_tmp"], t["ao_raw"], depth, bl, (1, 0), scale,
                                                   ao_res=True, **geo))
             timed("blur_y", lambda: blur_pass.run(lib, t["fbo_ao_blur"], t["ao_tmp"], depth, bl, (0, 1), scale,
-                                                  ao_res=True, **geo))
+                                                  ao_res=True, **y_geo))
             if not full_size_blur:
                 return t["ao_blur"], scale, edges
             timed("upsample", lambda: upsample_pass.run(lib, t["fbo_ao_full"], t["ao_blur"], depth, bl,
@@ -257,8 +265,7 @@ class AOStage:
     def carried_normals(self) -> bool:
         """Whether the last run's AO pass wrote the normal texels into its target too (an
         RGBA32F ao_raw: the slice engines and HBAO under the detail blur)."""
-        tex = self._t.get("ao_raw")
-        return tex is not None and tex.components == 4
+        return packed_normals_in(self._t.get("ao_raw"))
 
     @property
     def bent(self):

@@ -24,6 +24,7 @@ GL_RGBA8_SNORM = 0x8F97
 MEMORY_BUDGET_BYTES = 6 * 1024**3
 AO_GBUFFER = True  # a half-res AO's own G-buffer where ao_gbuffer allows it (False: for A/B tests)
 MARCH_DRAW = True  # the full-res bitmask's march depth drawn over the band where march_drawn allows it
+AO_CARRY_OUT = True  # a half-res AO blurred at its resolution hands the composite its normals (False: A/B)
 
 
 @dataclass
@@ -446,7 +447,7 @@ class Renderer:
                 depth_ms=t.get("depth_ms"), bent_normals=bent_normals, normal_ms=t.get("normal_ms"),
                 layer2=(t["depth2"], t["normal2"]) if layers > 1 else None,
                 crop=crop if banded else None, full_size=(w, h) if grid else None,
-                march_depth=t["march"] if march else None, snorm_normals=True)
+                march_depth=t["march"] if march else None, snorm_normals=True, carry_out=AO_CARRY_OUT)
         else:
             ao_tex = t["depth"]  # unused by the composite when use_ao is off
         self.last_inputs = {"size": (w, h), "camera": view_cam, "radius": radius, "depth": ao_depth,

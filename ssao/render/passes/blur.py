@@ -38,7 +38,7 @@ def pow2_define(blur, detail: bool) -> dict:
 
 def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges=None, ao_res=False, *,
         normal=None, normal_ms=None, camera=None, full_size=None, gbuffer_grid=False,
-        carry_normals=False, ao_carries=False) -> None:
+        carry_normals=False, ao_carries=False, carry_out=False) -> None:
     """One blur direction into `fbo`. `ao_scale`: full-res pixels per texel of `ao_tex`. With
     `ao_res`, the blur runs on the AO's own grid (fbo at the AO's size; depth unused by the
     bilateral mode). The detail mode needs `camera` and reads `normal` (None: the plane from
@@ -49,7 +49,8 @@ def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges
     normal texels into its RGBA32F `fbo`'s third channel and the Y pass reads its taps'
     normals from `ao_tex`, the X pass's output; `ao_carries`: `ao_tex`, the AO pass's output,
     carries them already (the slice engines' CARRY_NORMALS), so the X pass reads its taps'
-    normals from it too."""
+    normals from it too; `carry_out` (the Y pass, `ao_res`): the Y pass writes them on into its
+    RGBA32F `fbo`'s third channel too, for the composite."""
     textures = {"u_ao": ao_tex} if ao_res else {"u_ao": ao_tex, "u_depth": depth}
     samples = 1
     per_sample = depth_ms is not None and edges is not None and not ao_res
@@ -68,7 +69,7 @@ def run(lib, fbo, ao_tex, depth, blur, direction, ao_scale, depth_ms=None, edges
         uniforms.update(constants.view_uniforms(camera, *(full_size or depth.size)))
     carry = 0
     if carry_normals and carries_normals(blur, normal is not None):
-        carry = (1 | (2 if ao_carries else 0)) if tuple(direction) == (1, 0) else 2
+        carry = (1 | (2 if ao_carries else 0)) if tuple(direction) == (1, 0) else 2 | (4 if carry_out and ao_res else 0)
     draw_fullscreen(lib, spec(blur, samples, shift, ao_res, grid, normal is not None,
                               blur.mode == "detail" and camera.is_ortho, gbuffer_grid and ao_res, carry), fbo,
                     textures, uniforms)

@@ -18,6 +18,12 @@ def origin(tex) -> tuple[int, int]:
     return (int(extra[0]), int(extra[1])) if isinstance(extra, tuple) else (0, 0)
 
 
+def packed_normals_in(tex) -> bool:
+    """Whether `tex`, an AO target (AO, depth, ...), carries each texel's normal packed in its
+    third channel (RGBA32F: common/packed_normal.glsl; the AO targets without it are RG32F)."""
+    return tex is not None and tex.components == 4
+
+
 def origin_uniforms(prog, out, textures: dict) -> dict:
     """The origins a program declares: u_out_origin of its output `out`, and u_NAME_origin
     of each input texture u_NAME (each set on every draw: a program keeps its last values)."""

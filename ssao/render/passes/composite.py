@@ -7,12 +7,13 @@ import numpy as np
 from .. import constants
 from ..shaders import ProgramSpec
 from .blur import pow2_define
-from .common import draw_fullscreen, fullscreen_spec, origin_uniforms
+from .common import draw_fullscreen, fullscreen_spec, origin_uniforms, packed_normals_in
 
 # composite_half.comp's work group in AO texels (each 2 x 2 pixels): one row 64 texels long, read
 # along the images' rows; on llvmpipe the composite takes about 0.7x of 8 x 8's time, the same output
 BLOCK = (64, 1)
 USE_COMPUTE = True  # the half-res detail composite as composite_half.comp where it applies
+AO_NORMALS = True  # its texels' normals from an AO texture that carries them (False: fetched, for A/B tests)
 
 
 def spec(upsample: bool, samples: int = 1, detail: bool = False, normal_weight: bool = True, ortho: bool = False,
@@ -70,7 +71,7 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
             textures["u_normal_ms"] = normal_ms
         uniforms.update({**constants.view_uniforms(camera, *full_size), **constants.detail_uniforms(blur)})
         if not per_sample and normal is not None and computes(lib.ctx):
-            if grid_normal is not None:
+            if grid_normal is not None and not (AO_NORMALS and packed_normals_in(ao_tex)):
                 textures["u_grid_normal"] = grid_normal
             uniforms["u_image_origin"] = tuple(int(v) for v in image_origin)
             _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, grid_normal is not None, encoded,
@@ -82,11 +83,13 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
 
 
 def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None,
-              gbuffer_grid: bool = False, encode: bool = False, encode_only: bool = False) -> ProgramSpec:
+              gbuffer_grid: bool = False, encode: bool = False, encode_only: bool = False,
+              ao_normals: bool = False) -> ProgramSpec:
     return ProgramSpec.make(compute="composite_half.comp", DETAIL_NORMAL_WEIGHT=int(normal_weight),
                             DETAIL_ORTHO=int(ortho), **(pow2 or {}), **({"GBUFFER_GRID": 1} if gbuffer_grid else {}),
                             **({"ENCODE_SRGB8": 1} if encode else {}),
-                            **({"ENCODE_ONLY": 1} if encode and encode_only else {}))
+                            **({"ENCODE_ONLY": 1} if encode and encode_only else {}),
+                            **({"AO_NORMALS": 1} if ao_normals and normal_weight else {}))
 
 
 def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False, encoded=None,
@@ -94,7 +97,7 @@ def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid
     """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) of
     `region` into `fbo`'s colour target (and the PNG bytes into `encoded`'s texture: run)."""
     spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid,
-                     encoded is not None, encode_only)
+                     encoded is not None, encode_only, AO_NORMALS and packed_normals_in(textures["u_ao"]))
     out = fbo.color_attachments[0]
     if encoded is not None:
         textures = {**textures, "u_srgb8_table": encoded[1]}
