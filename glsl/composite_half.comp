@@ -11,7 +11,9 @@
 // Compile-time: DETAIL_NORMAL_WEIGHT, DETAIL_ORTHO, DETAIL_POW2 (common/detail_weight.glsl),
 // GBUFFER_GRID (the AO texels' normals from the AO-resolution G-buffer, u_grid_normal),
 // AO_NORMALS (the AO texels' normals from u_ao's third channel, packed: the blur's Y pass carries
-// them, the same texels; one fetch a texel where two cost the pass a seventh),
+// them, the same texels; one fetch a texel where two cost the pass a seventh), PACKED_DEPTH
+// (u_depth is Scene3D's PACKED_NORMAL target: each pixel's depth and normal in one fetch, no
+// u_normal; with GBUFFER_GRID),
 // ENCODE_SRGB8 (an opaque picture's PNG bytes too, into u_encoded, top row first: what
 // encode.frag makes of the output, without a pass of its own), ENCODE_ONLY (with ENCODE_SRGB8:
 // those bytes alone, u_out not written: a caller that shows the bytes and reads nothing else;
@@ -22,8 +24,12 @@ layout(local_size_x = 64, local_size_y = 1) in;  // ssao/render/passes/composite
 #include "common/upsample.glsl"
 uniform sampler2D u_color;
 uniform sampler2D u_ao;      // half-res RG: AO, its depth
+#ifdef PACKED_DEPTH
+uniform sampler2D u_depth;   // RG: depth, the normal texel packed (common/packed_normal.glsl)
+#else
 uniform sampler2D u_depth;
 uniform sampler2D u_normal;
+#endif
 uniform float u_use_ao;
 uniform vec3 u_background;  // linear; where the coverage (the colour's alpha) is short of 1
 uniform ivec4 u_region;      // the full-res pixels to write (x, y, w, h; x and y even)
@@ -34,8 +40,10 @@ layout(rgba32f, binding = 0) uniform writeonly image2D u_out;  // RGB colour x A
 #include "common/srgb8.glsl"
 layout(rgba8, binding = 1) uniform writeonly image2D u_encoded;  // u_out's size, top row first
 #endif
-#ifdef AO_NORMALS
+#if defined(AO_NORMALS) || defined(PACKED_DEPTH)
 #include "common/packed_normal.glsl"
+#endif
+#ifdef AO_NORMALS
 #elif defined(GBUFFER_GRID)
 uniform sampler2D u_grid_normal;  // the AO texels' normals: texel c that of pixel 2c
 #define TEXEL_NORMAL(q) texelFetch(u_grid_normal, (q) >> 1, 0)
@@ -48,10 +56,19 @@ void shade(ivec2 c, ivec2 o, ivec2 hi, vec4 a, vec4 d, ivec2 q[4], vec3 nq[4], v
     ivec2 p = 2 * c + o;
     if (any(greaterThanEqual(p, hi))) return;
     ivec2 pi = p - u_image_origin;
+#ifdef PACKED_DEPTH
+    vec2 zn = texelFetch(u_depth, pi, 0).rg;
+    float z = zn.x;
+#else
     float z = texelFetch(u_depth, pi, 0).r;
+#endif
     float ao = 1.0;
     if (z > 0.0) {
+#ifdef PACKED_DEPTH
+        vec3 N = to_pd_normal(unpack_normal(zn.y));
+#else
         vec3 N = detail_normal(u_normal, pi);
+#endif
         DetailPlane pl = detail_plane(ray_k, N, u_sharpness / z, p, z);
 #if DETAIL_NORMAL_WEIGHT
         vec3 nc = detail_gl(N);

@@ -9,7 +9,10 @@
 // buffer gets the shading normal instead: for measurements, see QUALITY.md), GBUFFER (depth
 // and normal alone, at locations 0 and 1, no shading: the AO-resolution G-buffer of a half-res
 // bitmask, whose depth is its march depth, with the slab factor packed in as
-// glsl/thickness.frag would from these buffers; the peel, PEEL, writes the same two).
+// glsl/thickness.frag would from these buffers; the peel, PEEL, writes the same two),
+// PACKED_NORMAL (the colour draw: depth and the normal's 8-bit texel in one RG32F target, at
+// location 1, the normal packed as common/packed_normal.glsl packs it: what the half-res
+// composite reads in one fetch where two cost it a tenth; the baked occlusion then at 2).
 #include "common/shading.glsl"
 #ifdef GBUFFER
 #include "common/slab.glsl"
@@ -21,13 +24,23 @@ uniform float u_ortho;
 #define DEPTH_NORMAL_ONLY 1
 layout(location = 0) out float o_depth;
 layout(location = 1) out vec4 o_normal;
+#elif defined(PACKED_NORMAL)
+#include "common/packed_normal.glsl"
+layout(location = 0) out vec4 o_color;
+layout(location = 1) out vec2 o_depth_normal;  // (depth, pack_normal(the normal texel))
+float o_depth;
+vec4 o_normal;
 #else
 layout(location = 0) out vec4 o_color;
 layout(location = 1) out float o_depth;
 layout(location = 2) out vec4 o_normal;
 #endif
 #ifdef BAKED_AO_OUT
+#ifdef PACKED_NORMAL
+layout(location = 2) out float o_baked;
+#else
 layout(location = 3) out float o_baked;  // 1 - baked occlusion: the background's clear 0 is none
+#endif
 #endif
 #ifdef MATERIALS
 in vec4 v_color;
@@ -131,6 +144,10 @@ void main() {
 #endif
 #ifdef BAKED_AO_OUT
     o_baked = 1.0 - baked;
+#endif
+#ifdef PACKED_NORMAL
+    // the texel an RGBA8_SNORM target stores: round(clamp(n, -1, 1) * 127), as packSnorm4x8
+    o_depth_normal = vec2(o_depth, pack_normal(o_normal.xyz));
 #endif
 #endif
 }

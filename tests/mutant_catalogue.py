@@ -202,6 +202,11 @@ GLSL = [
       "the Y pass hands the half-res composite empty normals"),
     g("composite-half-carried-normal-z-halved", "composite_half.comp", "nq[i] = unpack_normal(v.z);",
       "nq[i] = unpack_normal(v.z) * vec3(1.0, 1.0, 0.5);", "the half-res composite's carried texel normals bent"),
+    g("scene3d-packed-normal-bent", "scene3d.frag", "o_depth_normal = vec2(o_depth, pack_normal(o_normal.xyz));",
+      "o_depth_normal = vec2(o_depth, pack_normal(o_normal.xyz * vec3(1.0, 1.0, 0.5)));",
+      "Scene3D's packed depth-and-normal target gets bent normals"),
+    g("composite-half-packed-depth+5%", "composite_half.comp", "    float z = zn.x;",
+      "    float z = zn.x * 1.05;", "the half-res composite reads the packed depth 5 % deeper"),
 ]
 
 

@@ -281,6 +281,7 @@ def test_the_half_res_composite_writes_the_pictures_png_bytes_where_asked(render
     from ssao.scene.scene import load_scene
 
     scene, (w, h) = load_scene("nave"), (96, 72)
+    renderer.make_current()  # another test may have left its own context current
     tex = renderer.ctx.texture((w, h), 4, dtype="f1")
     try:
         for half, background in ((True, "black"), (True, "steelblue"), (False, "black")):
@@ -307,6 +308,7 @@ def test_keep_picture_false_writes_the_same_bytes_and_no_linear_picture(renderer
     from ssao.scene.scene import load_scene
 
     scene, (w, h) = load_scene("nave"), (96, 72)
+    renderer.make_current()  # another test may have left its own context current
     tex = renderer.ctx.texture((w, h), 4, dtype="f1")
     try:
         kept = renderer.render(scene, width=w, height=h, half_res=True, encode_into=tex, read_back=False)

@@ -286,3 +286,25 @@ def test_the_blur_hands_the_composite_its_texels_normals_bit_for_bit(renderer, n
     assert np.array_equal(frames[True].color, frames[False].color)
     assert np.array_equal(frames[True].ao, frames[False].ao)
     assert frames[True].ao.min() < 0.9  # occluded somewhere: the normal weights mattered
+
+
+def test_scene3d_packs_depth_and_normal_for_the_half_res_composite_bit_for_bit(renderer, monkeypatch):
+    """With an AO-resolution G-buffer the composite alone reads Scene3D's full-res depth and
+    normal, so Scene3D writes them into one RG32F target (PACKED_NORMAL: the normal's 8-bit
+    texel packed) and the composite reads a pixel's two in one fetch: the same frame, bit for
+    bit, as the two targets, its read-back depth and normals and the baked occlusion too."""
+    import ssao.render.pipeline as pipeline
+
+    scene, cam = scene_camera(load_scene("room"))
+    s = RenderSettings(width=160, height=120).with_overrides(half_res=True)
+    assert pipeline.ao_gbuffer(s, 1, triangles=scene.triangle_count)
+    frames = {}
+    for packed in (False, True):
+        monkeypatch.setattr(pipeline, "PACKED_SCENE", packed)
+        frames[packed] = renderer.render(scene, cam, s, baked_ao_out=True)
+        assert ("normal" in renderer._targets) != packed and renderer._targets["depth"].components == 1 + packed
+    a, b = frames[False], frames[True]
+    for name in ("color", "ao", "depth", "normal", "scene_color", "alpha", "baked_ao"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert (a.depth > 0).all() and a.ao.min() < 0.9  # an interior: no background
+    assert np.allclose(np.linalg.norm(b.normal[b.depth > 0], axis=-1), 1.0, atol=0.02)

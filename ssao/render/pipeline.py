@@ -25,6 +25,7 @@ MEMORY_BUDGET_BYTES = 6 * 1024**3
 AO_GBUFFER = True  # a half-res AO's own G-buffer where ao_gbuffer allows it (False: for A/B tests)
 MARCH_DRAW = True  # the full-res bitmask's march depth drawn over the band where march_drawn allows it
 AO_CARRY_OUT = True  # a half-res AO blurred at its resolution hands the composite its normals (False: A/B)
+PACKED_SCENE = True  # with an AO-resolution G-buffer, Scene3D's depth and normal in one target (False: A/B)
 
 
 @dataclass
@@ -156,6 +157,15 @@ def march_drawn(settings: RenderSettings, samples: int, mapped_ao_normals: bool 
     return second_draw_pays(settings, triangles, region[2] * region[3])
 
 
+def unpack_normals(packed: np.ndarray) -> np.ndarray:
+    """Normals packed as glsl/common/packed_normal.glsl packs an 8-bit snorm texel (float32
+    bits: the three bytes low first) back to float32 (..., 3), as GL reads an RGBA8_SNORM
+    texel: max(c x (1 / 127), -1) in float32, as llvmpipe reads one back."""
+    b = np.ascontiguousarray(packed, np.float32).view(np.uint32)
+    c = np.stack([(b >> s) & 0xFF for s in (0, 8, 16)], -1).astype(np.uint8).view(np.int8)
+    return np.maximum(c.astype(np.float32) * np.float32(1.0 / 127.0), np.float32(-1.0))
+
+
 def _crop_texels(tex, comps: int, crop, scale: int, dtype=np.float32) -> np.ndarray:
     """The texels of `tex` (a grid of `scale` full-res pixels a texel, holding the region from
     its texel 0 at passes.common.origin) under the full-res pixels `crop` (x, y, w, h; x and y
@@ -246,22 +256,26 @@ class Renderer:
         self._targets = {}
         self._target_key = None
 
-    def _ensure_targets(self, size, samples, layers=1, baked=False, out_size=None, grid=None, march=False):
+    def _ensure_targets(self, size, samples, layers=1, baked=False, out_size=None, grid=None, march=False,
+                        packed=False):
         """The frame's targets: Scene3D's at `size`, the composite's at `out_size` (the crop:
         all it writes; default `size`); with `grid` (the AO's size), also the AO-resolution
         G-buffer (depth, normal) that a half-res AO reads instead (ao_gbuffer); with `march`,
-        the full-res march depth at `size` (march_drawn)."""
+        the full-res march depth at `size` (march_drawn). `packed` (one sample a pixel):
+        Scene3D's depth and normal in one RG32F target, "depth" (glsl/scene3d.frag's
+        PACKED_NORMAL), and no "normal"."""
         out_size = out_size or size
-        key = (size, samples, layers, baked, out_size, grid, march)
+        key = (size, samples, layers, baked, out_size, grid, march, packed)
         if key == self._target_key:
             return self._targets
         self._release_targets()
         ctx, t = self.ctx, {}
         # Linear colour in half floats: 8 bits of linear light would band the darks once encoded.
         t["color"] = ctx.texture(size, 4, dtype="f2")
-        t["depth"] = ctx.texture(size, 1, dtype="f4")
-        t["normal"] = ctx.texture(size, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
-        for k in ("depth", "normal"):
+        t["depth"] = ctx.texture(size, 2 if packed else 1, dtype="f4")
+        if not packed:
+            t["normal"] = ctx.texture(size, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
+        for k in ("depth", "normal")[:1 if packed else 2]:
             t[k].filter = (ctx.NEAREST if hasattr(ctx, "NEAREST") else 0x2600,) * 2
         if baked:  # --baked-ao-out: 1 - the baked occlusion (glsl/scene3d.frag's BAKED_AO_OUT)
             t["baked"] = ctx.texture(size, 1, dtype="f1")
@@ -283,7 +297,8 @@ class Renderer:
         else:
             t["zbuf"] = ctx.depth_renderbuffer(size)
             extra = [t["baked"]] if baked else []
-            t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], t["normal"], *extra], t["zbuf"])
+            t["fbo_scene"] = ctx.framebuffer([t["color"], t["depth"], *([] if packed else [t["normal"]]), *extra],
+                                             t["zbuf"])
             if baked:
                 t["fbo_baked"] = ctx.framebuffer([t["baked"]])
         # RGB colour x AO, A the AO: one float target (EXR/TIFF keep it unquantized), the size
@@ -406,8 +421,9 @@ class Renderer:
                 and ao_gbuffer(settings, samples, mapped_ao_normals, scene.triangle_count) else None)
         march = MARCH_DRAW and banded and not grid and march_drawn(settings, samples, mapped_ao_normals,
                                                                    scene.triangle_count)
+        packed = PACKED_SCENE and grid is not None  # the composite alone reads Scene3D's depth and normal
         t = self._ensure_targets(settings.size if grid else (w, h), samples, layers, baked_ao_out, settings.size,
-                                 grid, march)
+                                 grid, march, packed)
         shading = scene3d_pass.Shading(settings.normal_maps, settings.baked_ao, baked_ao_out, mapped_ao_normals)
         geometry = self._ensure_mesh(scene, camera.view, shading)
         radius = constants.ao_radius(ao_s, scene.diagonal)
@@ -421,7 +437,7 @@ class Renderer:
         scissor = self.ao_stage.regions((w, h), settings, crop)["ao"] if march else None
         self._timed("scene3d", timings, lambda: scene3d_pass.run(
             lib, t["fbo_scene"], geometry, camera.view, proj, diffuse=settings.diffuse, ortho=camera.is_ortho,
-            cull=settings.cull_back_faces, viewport=scene_view, scissor=scissor))
+            cull=settings.cull_back_faces, viewport=scene_view, scissor=scissor, packed=packed))
         if march:  # timed as the thickness prepass, whose output it draws (an AO cost)
             self._timed("thickness", timings, lambda: scene3d_pass.run(
                 lib, t["fbo_march"], geometry, camera.view, proj, diffuse=False, ortho=camera.is_ortho,
@@ -464,7 +480,7 @@ class Renderer:
         encode_only = encoded is not None and not keep_picture and not read_back
         wrote = self._timed("composite", timings, lambda: composite_pass.run(
             lib, t["fbo_out"], t["color"], ao_tex, t["depth"], ao_scale, use_ao, settings.blur,
-            t.get("depth_ms"), edges, normal=t["normal"], normal_ms=t.get("normal_ms"), camera=view_cam,
+            t.get("depth_ms"), edges, normal=t.get("normal"), normal_ms=t.get("normal_ms"), camera=view_cam,
             background=background.rgb, region=crop, full_size=(w, h), image_origin=crop[:2] if grid else (0, 0),
             grid_normal=t["grid_normal"] if grid else None, encoded=encoded, encode_only=encode_only))
         self._picture_kept = not (wrote and encode_only)
@@ -526,6 +542,9 @@ class Renderer:
         res_fbo = t.get("fbo_resolve")
         if res_fbo is not None:
             frame.depth, frame.normal = img(res_fbo, 0, 1), img(res_fbo, 1, 3)
+        elif "normal" not in t:  # packed (glsl/scene3d.frag's PACKED_NORMAL)
+            dn = img(t["fbo_scene"], 1, 2)
+            frame.depth, frame.normal = np.array(dn[..., 0], order="C"), unpack_normals(dn[..., 1])
         else:
             frame.depth, frame.normal = img(t["fbo_scene"], 1, 1), img(t["fbo_scene"], 2, 3)
         if use_ao:

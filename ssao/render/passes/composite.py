@@ -46,7 +46,8 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
     was computed over, `full_size`; default all of `depth`). `background`: linear RGB added
     where the colour's coverage (its alpha) is short of 1. `image_origin`: the pixel where
     `color`, `depth` and `normal` start (they may cover the region alone: a half-res AO's
-    split G-buffer, whose AO-resolution normals are `grid_normal`; composite_half.comp).
+    split G-buffer, whose AO-resolution normals are `grid_normal`; composite_half.comp). A
+    two-channel `depth` with no `normal` holds the normals too (Scene3D's PACKED_NORMAL).
     `encoded` = (an RGBA8 texture of the region's size, the srgb8_table_texture): where the
     composite runs as composite_half.comp it also writes the opaque picture's PNG bytes there,
     top row first, and returns True; elsewhere it returns False and leaves it. With
@@ -55,7 +56,8 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
     region = tuple(int(v) for v in (region or (0, 0, *full_size)))
     upsample = use_ao and ao_scale > 1
     detail = upsample and blur.mode == "detail"
-    if grid_normal is not None and not (detail and computes(lib.ctx) and depth_ms is None and normal is not None):
+    packed = normal is None and depth.components == 2  # Scene3D's PACKED_NORMAL target: depth, normal
+    if (grid_normal is not None or packed) and not (detail and computes(lib.ctx) and depth_ms is None):
         raise ValueError("an AO-resolution G-buffer is composited by composite_half.comp alone")
     textures = {"u_color": color, "u_ao": ao_tex, "u_depth": depth}
     uniforms = {"u_use_ao": 1.0 if use_ao else 0.0, "u_sharpness": float(blur.depth_sharpness),
@@ -66,11 +68,12 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
         textures.update({"u_depth_ms": depth_ms, "u_edges": edges})
         samples = depth_ms.samples
     if detail:
-        textures["u_normal"] = normal
+        if normal is not None:
+            textures["u_normal"] = normal
         if per_sample:
             textures["u_normal_ms"] = normal_ms
         uniforms.update({**constants.view_uniforms(camera, *full_size), **constants.detail_uniforms(blur)})
-        if not per_sample and normal is not None and computes(lib.ctx):
+        if not per_sample and (normal is not None or packed) and computes(lib.ctx):
             if grid_normal is not None and not (AO_NORMALS and packed_normals_in(ao_tex)):
                 textures["u_grid_normal"] = grid_normal
             uniforms["u_image_origin"] = tuple(int(v) for v in image_origin)
@@ -84,12 +87,13 @@ def run(lib, fbo, color, ao_tex, depth, ao_scale, use_ao, blur, depth_ms=None, e
 
 def half_spec(normal_weight: bool = True, ortho: bool = False, pow2: dict | None = None,
               gbuffer_grid: bool = False, encode: bool = False, encode_only: bool = False,
-              ao_normals: bool = False) -> ProgramSpec:
+              ao_normals: bool = False, packed_depth: bool = False) -> ProgramSpec:
     return ProgramSpec.make(compute="composite_half.comp", DETAIL_NORMAL_WEIGHT=int(normal_weight),
                             DETAIL_ORTHO=int(ortho), **(pow2 or {}), **({"GBUFFER_GRID": 1} if gbuffer_grid else {}),
                             **({"ENCODE_SRGB8": 1} if encode else {}),
                             **({"ENCODE_ONLY": 1} if encode and encode_only else {}),
-                            **({"AO_NORMALS": 1} if ao_normals and normal_weight else {}))
+                            **({"AO_NORMALS": 1} if ao_normals and normal_weight else {}),
+                            **({"PACKED_DEPTH": 1} if packed_depth else {}))
 
 
 def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid=False, encoded=None,
@@ -97,7 +101,8 @@ def _run_blocks(lib, fbo, textures, uniforms, blur, camera, region, gbuffer_grid
     """The half-res detail composite by 2x2 pixel blocks (glsl/composite_half.comp) of
     `region` into `fbo`'s colour target (and the PNG bytes into `encoded`'s texture: run)."""
     spec = half_spec(blur.normal_power > 0, camera.is_ortho, pow2_define(blur, True), gbuffer_grid,
-                     encoded is not None, encode_only, AO_NORMALS and packed_normals_in(textures["u_ao"]))
+                     encoded is not None, encode_only, AO_NORMALS and packed_normals_in(textures["u_ao"]),
+                     "u_normal" not in textures)
     out = fbo.color_attachments[0]
     if encoded is not None:
         textures = {**textures, "u_srgb8_table": encoded[1]}

@@ -130,12 +130,14 @@ def batches(scene) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, li
 
 
 def spec_for(material, peel: bool = False, *, normals: bool = False, shading: Shading = Shading(),
-             gbuffer: bool = False) -> ProgramSpec:
+             gbuffer: bool = False, packed: bool = False) -> ProgramSpec:
     """The Scene3D program a batch of `material` draws with (None: a scene without materials),
     in a scene with vertex normals or not (`normals`), as `shading` says; with `peel`, its
     second-depth-layer variant (PEEL: glsl/scene3d.frag), which keeps the batch's cut-out so
     that holes are holes in layer 2 too, and writes only depth and normal (no shading); with
-    `gbuffer`, depth and normal alone (GBUFFER: a half-res AO's G-buffer), with the cut-out."""
+    `gbuffer`, depth and normal alone (GBUFFER: a half-res AO's G-buffer), with the cut-out;
+    with `packed`, the colour draw's variant that writes depth and normal into one target
+    (PACKED_NORMAL)."""
     if gbuffer:
         cutout = {} if material is None or material.cutoff is None else {"MATERIALS": 1, "ALPHA_CUTOUT": 1}
         if cutout and material.texture is not None:
@@ -158,6 +160,8 @@ def spec_for(material, peel: bool = False, *, normals: bool = False, shading: Sh
             if material.unlit:
                 defines["UNLIT"] = 1
     if not peel:
+        if packed:
+            defines["PACKED_NORMAL"] = 1
         if shading.baked_out:
             defines["BAKED_AO_OUT"] = 1
         if shading.ao_mapped_normal and "VERTEX_NORMALS" in defines:
@@ -200,9 +204,9 @@ class Geometry:
 
     def spec(self, material, variant: str | None = None) -> ProgramSpec:
         """The program a batch of `material` draws with in this scene: the colour draw's, or
-        a `variant`'s ("peel", "gbuffer": spec_for)."""
+        a `variant`'s ("peel", "gbuffer", "packed": spec_for)."""
         return spec_for(material, variant == "peel", normals=self.normals, shading=self.shading,
-                        gbuffer=variant == "gbuffer")
+                        gbuffer=variant == "gbuffer", packed=variant == "packed")
 
     def _vertex_array(self, prog, ibo):
         used = [entry for entry in self._layout if entry[2] in prog]
@@ -301,7 +305,8 @@ def material_uniforms(material, defines: dict) -> dict:
 
 
 def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, diffuse: bool, ortho: bool,
-        cull: bool = False, peel=None, gbuffer: bool = False, viewport=None, scissor=None) -> None:
+        cull: bool = False, peel=None, gbuffer: bool = False, viewport=None, scissor=None,
+        packed: bool = False) -> None:
     """Clear (background: colour 0, depth 0, normal 0) and draw the scene into `fbo`: each
     batch with its program, textures and cut-out; with `cull`, back faces of single-sided
     materials are culled. `peel` = (layer 1's resolved depth texture, relative epsilon) draws
@@ -312,7 +317,8 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
     AO-resolution G-buffer of a half-res bitmask, which then skips its thickness prepass).
     `viewport`: where the image lies in `fbo` (default all of it). `scissor` (x, y, w, h): the
     only pixels cleared and drawn (the rest of `fbo` keeps what it held): under a guard band,
-    the pixels that the passes after it read, where another draw gives the AO its band."""
+    the pixels that the passes after it read, where another draw gives the AO its band.
+    `packed`: the colour draw into (colour, depth with the normal packed: RG32F), PACKED_NORMAL."""
     import moderngl
 
     ctx = lib.ctx
@@ -326,7 +332,7 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
     ctx.enable(moderngl.DEPTH_TEST)
     ctx.front_face = "ccw"
     ctx.cull_face = "back"
-    variant = "peel" if peel is not None else "gbuffer" if gbuffer else None
+    variant = "peel" if peel is not None else "gbuffer" if gbuffer else "packed" if packed else None
     vaos = geometry.vaos(lib, variant)
     if peel is not None:
         peel[0].use(location=UNIT_PEEL)
@@ -342,7 +348,7 @@ def run(lib, fbo, geometry, model_view: np.ndarray, projection: np.ndarray, *, d
             values.update({"u_peel_depth": UNIT_PEEL, "u_peel_epsilon": float(peel[1])})
         values.update(material_uniforms(material, dict(spec.defines)))
         for unit, texture in textures.items():
-            if unit == UNIT_BASE or variant is None:
+            if unit == UNIT_BASE or variant in (None, "packed"):
                 texture.use(unit)
         lib.set_uniforms(spec, values)
         if cull and peel is None and material is not None and not material.double_sided:
