@@ -142,8 +142,8 @@ uint interval_bits(SliceFrame fr, vec2 f, vec2 b, float r2, float radius2, int s
 
 // The sectors that sample texel fq (q as an integer) occludes, marched on the side whose edge
 // is sector `side_end`.
-uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, float thickness, float radius2) {
-    float zs = pattern_fetch(q);
+uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, float zs, float z2, int side_end, float thickness,
+                 float radius2) {
     fq = pattern_position(fq);
 #if ADAPTIVE_THICKNESS
     // The slab factor 1 + 9 (level / 31)^2 from the depth's low mantissa bits
@@ -164,7 +164,6 @@ uint sample_bits(Pattern pt, SliceFrame fr, vec2 fq, ivec2 q, int side_end, floa
     // thin slabs and walls, which measures worse: QUALITY.md). A front face: layer 1 is a
     // sheet (the thickness), and the hidden occluder that layer 2 starts adds an interval
     // of its own (the thickness deep). None: an open surface, the thickness.
-    float z2 = pattern_fetch2(ivec2(pattern_position(vec2(q))));  // full res (q clamped: pattern_clamp)
     float zb = max(-z2, zs + thick);
     vec2 f2 = frame_point(fr, a, z2);
     uint b2 = interval_bits(fr, f2, frame_point(fr, a, z2 + thickness), frame_r2(fr, f2, aw, z2), radius2, side_end);
@@ -213,7 +212,11 @@ void main() {
     // against it): they share each step's distance (pattern_step) and the loop's control, which
     // measured 4 to 13 % faster than a loop a side (BENCHMARKS.md). Each march stops at its
     // first texel outside the image, as a loop of its own would: the texels read are the
-    // pattern's (tests/test_bench.py counts them).
+    // pattern's (tests/test_bench.py counts them). Two steps a pass of the loop, all their
+    // texels fetched before any sample's arithmetic: each sample is one long dependent chain,
+    // and the CPU overlaps the fetches and the chains only where they come in that order (the
+    // pass 0.85x: BENCHMARKS.md, issue 21's seventh session). The second step is read where the
+    // one-step loop would have gone on to it (s + 1 <= n, a march still live), and only there.
     const int SLICES = NUM_DIRECTIONS / 2;
     Slice sl[SLICES];
     SliceFrame fr[SLICES];
@@ -229,18 +232,51 @@ void main() {
         live[2 * k] = live[2 * k + 1] = ok;
         bits[k] = 0u;
     }
-    for (int s = 1; s <= NUM_STEPS; ++s) {
+    for (int s = 1; s <= NUM_STEPS; s += 2) {
         bool any_live = false;
         for (int j = 0; j < NUM_DIRECTIONS; ++j) any_live = any_live || live[j];
         if (s > pt.n || !any_live) break;
-        float t = pattern_step(mr[0], s);
+        float t = pattern_step(mr[0], s), t2 = pattern_step(mr[0], s + 1);
+        vec2 fq[NUM_DIRECTIONS], fq2[NUM_DIRECTIONS];
+        ivec2 q2[NUM_DIRECTIONS];
+        float zs[NUM_DIRECTIONS], zs2[NUM_DIRECTIONS], z2[NUM_DIRECTIONS], z22[NUM_DIRECTIONS];
+        bool more = false;
         for (int j = 0; j < NUM_DIRECTIONS; ++j) {
-            vec2 fq = pattern_texel_at(mr[j], t);
-            ivec2 q = ivec2(fq);
+            fq[j] = pattern_texel_at(mr[j], t);
+            ivec2 q = ivec2(fq[j]);
             live[j] = live[j] && !pattern_outside(q);
+            more = more || live[j];
+            ivec2 qc = pattern_clamp(q);
+            zs[j] = pattern_fetch(qc);
+#if DUAL_LAYER
+            z2[j] = pattern_fetch2(ivec2(pattern_position(vec2(qc))));
+#else
+            z2[j] = 0.0;
+#endif
+            fq2[j] = pattern_texel_at(mr[j], t2);
+            q2[j] = ivec2(fq2[j]);
+        }
+        bool second = s + 1 <= pt.n && more;  // where a loop of one step a pass would go on
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+            zs2[j] = 0.0;
+            z22[j] = 0.0;
+            ivec2 qc = pattern_clamp(q2[j]);
+            if (second) {
+                zs2[j] = pattern_fetch(qc);
+#if DUAL_LAYER
+                z22[j] = pattern_fetch2(ivec2(pattern_position(vec2(qc))));
+#endif
+            }
+        }
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
             // A back under the tangent plane: the edge on the march's side (sector 32 for +dir).
-            uint b = sample_bits(pt, fr[j >> 1], fq, pattern_clamp(q), (j & 1) == 0 ? 32 : 0, thickness, radius2);
-            bits[j >> 1] |= live[j] ? b : 0u;  // a select, not a branch: pattern_clamp
+            // Stopped marches' samples (clamped texels) dropped by selects, not branches.
+            int side = (j & 1) == 0 ? 32 : 0;
+            uint b = sample_bits(pt, fr[j >> 1], fq[j], zs[j], z2[j], side, thickness, radius2);
+            bool l2 = second && live[j] && !pattern_outside(q2[j]);
+            uint b2 = sample_bits(pt, fr[j >> 1], fq2[j], zs2[j], z22[j], side, thickness, radius2);
+            bits[j >> 1] |= (live[j] ? b : 0u) | (l2 ? b2 : 0u);
+            live[j] = second ? l2 : live[j];
         }
     }
     for (int k = 0; k < (ok ? SLICES : 0); ++k) {

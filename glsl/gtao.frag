@@ -25,11 +25,10 @@ layout(location = 1) out vec4 o_bent;  // GL eye-space unit bent normal (+z towa
 #endif
 
 // Raises hc, the horizon cosine of a march from `low` (the hemisphere's limit on its side), by
-// the sample at texel fq (q as an integer). The falloff's two constants come as arguments:
-// uniforms read in the loop cost llvmpipe more.
-float horizon_sample(Pattern pt, vec3 P, vec3 N, vec3 V, vec4 ray_k, vec2 fq, ivec2 q, float low, float hc,
-                     vec2 falloff, float toc_z) {
-    float zs = pattern_fetch(q);
+// the sample at texel fq (q as an integer), whose depth is zs. The falloff's two constants come
+// as arguments: uniforms read in the loop cost llvmpipe more.
+float horizon_sample(Pattern pt, vec3 P, vec3 N, vec3 V, vec4 ray_k, vec2 fq, ivec2 q, float zs, float low,
+                     float hc, vec2 falloff, float toc_z) {
     vec2 xy = fq * ray_k.xy + ray_k.zw;
 #if ORTHO
     vec3 D = vec3(xy, zs) - P;
@@ -69,7 +68,8 @@ void main() {
     vec3 bent = vec3(0.0);
     // Every march of the pixel in step (two a slice: j = 2k along slice k's direction, 2k + 1
     // against it), sharing each step's distance and the loop's control (as bitmask.frag);
-    // each march stops at its first texel outside the image: the pattern's texels.
+    // each march stops at its first texel outside the image: the pattern's texels. Two steps a
+    // pass, their texels fetched before the samples' arithmetic, as bitmask.frag does and why.
     const int SLICES = NUM_DIRECTIONS / 2;
     Slice sl[SLICES];
     March mr[NUM_DIRECTIONS];
@@ -84,17 +84,38 @@ void main() {
         hc[2 * k] = low[2 * k] = slice_low_cos(sl[k], 1.0);
         hc[2 * k + 1] = low[2 * k + 1] = slice_low_cos(sl[k], -1.0);
     }
-    for (int s = 1; s <= NUM_STEPS; ++s) {
+    for (int s = 1; s <= NUM_STEPS; s += 2) {
         bool any_live = false;
         for (int j = 0; j < NUM_DIRECTIONS; ++j) any_live = any_live || live[j];
         if (s > pt.n || !any_live) break;
-        float t = pattern_step(mr[0], s);
+        float t = pattern_step(mr[0], s), t2 = pattern_step(mr[0], s + 1);
+        vec2 fq[NUM_DIRECTIONS], fq2[NUM_DIRECTIONS];
+        ivec2 qc[NUM_DIRECTIONS], qc2[NUM_DIRECTIONS];
+        float zs[NUM_DIRECTIONS], zs2[NUM_DIRECTIONS];
+        bool more = false;
         for (int j = 0; j < NUM_DIRECTIONS; ++j) {
-            vec2 fq = pattern_texel_at(mr[j], t);
-            ivec2 q = ivec2(fq);
+            fq[j] = pattern_texel_at(mr[j], t);
+            ivec2 q = ivec2(fq[j]);
             live[j] = live[j] && !pattern_outside(q);
-            float h = horizon_sample(pt, P, N, V, ray_k, fq, pattern_clamp(q), low[j], hc[j], falloff, toc_z);
-            hc[j] = live[j] ? h : hc[j];  // a select, not a branch: pattern_clamp
+            more = more || live[j];
+            qc[j] = pattern_clamp(q);
+            zs[j] = pattern_fetch(qc[j]);
+            fq2[j] = pattern_texel_at(mr[j], t2);
+        }
+        bool second = s + 1 <= pt.n && more;  // where a loop of one step a pass would go on
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+            qc2[j] = pattern_clamp(ivec2(fq2[j]));
+            zs2[j] = 0.0;
+            if (second) zs2[j] = pattern_fetch(qc2[j]);
+        }
+        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+            // Stopped marches' samples (clamped texels) dropped by selects, not branches.
+            float h = horizon_sample(pt, P, N, V, ray_k, fq[j], qc[j], zs[j], low[j], hc[j], falloff, toc_z);
+            hc[j] = live[j] ? h : hc[j];
+            bool l2 = second && live[j] && !pattern_outside(ivec2(fq2[j]));
+            float h2 = horizon_sample(pt, P, N, V, ray_k, fq2[j], qc2[j], zs2[j], low[j], hc[j], falloff, toc_z);
+            hc[j] = l2 ? h2 : hc[j];
+            live[j] = second ? l2 : live[j];
         }
     }
     for (int k = 0; k < (ok ? SLICES : 0); ++k) {

@@ -174,9 +174,14 @@ CASES = [dict(), dict(half_res=True, directions=6, steps=6), dict(quality="low")
          dict(technique="gtao", half_res=True, directions=3, steps=5), dict(technique="bitmask", quality="medium"),
          dict(technique="bitmask", quality="low", adaptive_thickness=False, msaa="4"),
          dict(guard_band=0.3), dict(guard_band=0.3, half_res=True), dict(guard_band=0.3, depth_layers=2),
-         dict(technique="hbao", guard_band=0.3)]
+         dict(technique="hbao", guard_band=0.3),
+         # a radius wider than the image, an odd step count: every march of many pixels leaves
+         # the image before its last step (the slice engines' loop stops there), some mid-pair
+         dict(technique="bitmask", radius_scale=30.0, directions=4, steps=9),
+         dict(technique="gtao", radius_scale=30.0, directions=4, steps=9)]
 CASE_IDS = ["normal-8x8", "half-6x6", "low", "high-msaa4", "gtao-medium", "gtao-half-3x5", "bitmask-medium",
-            "bitmask-low-fixed-msaa4", "band", "band-half", "band-2layers", "hbao-band"]
+            "bitmask-low-fixed-msaa4", "band", "band-half", "band-2layers", "hbao-band", "bitmask-wide-odd",
+            "gtao-wide-odd"]
 
 
 @pytest.fixture(params=CASES, ids=CASE_IDS)
