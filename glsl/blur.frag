@@ -87,14 +87,20 @@ float blur_detail(ivec2 p, ivec2 pc, float zc, vec3 Nc, ivec4 grid, ivec4 box) {
     ivec2 taps = tap_range(p, zc, grid);
     // Constant bounds, unrolled: the taps' fetch-to-weight chains overlap (13 % less than a
     // per-pixel trip count here, BENCHMARKS.md); a tap outside tap_range reads a clamped texel
-    // and gets no weight.
+    // and gets no weight. Every tap fetched before any weight (as the slice engines' steps:
+    // the blur 7-11 % faster, issue 21's seventh session).
+    vec4 fetched[2 * KERNEL_RADIUS + 1];
+    for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
+        ivec2 a = clamp((p + u_direction * r) >> AO_SHIFT, box.xy, box.zw - 1);
+        fetched[r + KERNEL_RADIUS] = texelFetch(u_ao, a - u_ao_origin, 0);
+    }
     for (int r = -KERNEL_RADIUS; r <= KERNEL_RADIUS; ++r) {
         ivec2 a = clamp((p + u_direction * r) >> AO_SHIFT, box.xy, box.zw - 1);
 #if (CARRY_NORMALS & 2) != 0
-        vec4 t4 = texelFetch(u_ao, a - u_ao_origin, 0);
+        vec4 t4 = fetched[r + KERNEL_RADIUS];
         vec2 t = t4.xy;
 #else
-        vec2 t = texelFetch(u_ao, a - u_ao_origin, 0).rg;
+        vec2 t = fetched[r + KERNEL_RADIUS].rg;
 #endif
         t.y = r >= taps.x && r <= taps.y ? t.y : 0.0;
         ivec2 q = source_pixel(a);
