@@ -197,6 +197,7 @@ class Geometry:
         self.orders = orders or [DrawOrder(streams["in_position"], tri) for _, tri in groups]
         self.draws, self._textures = [], {}
         self._layout, self._variants = layout, {}  # variant -> (its vertex arrays, their programs)
+        self._specs = {}  # (id(material), variant) -> spec: the same for the Geometry's life
         for (material, tri), order in zip(groups, self.orders):
             ibo = ctx.buffer(reserve=4 * 3 * len(order.triangles))
             vao = self._vertex_array(lib.get(self.spec(material)), ibo)
@@ -204,9 +205,17 @@ class Geometry:
 
     def spec(self, material, variant: str | None = None) -> ProgramSpec:
         """The program a batch of `material` draws with in this scene: the colour draw's, or
-        a `variant`'s ("peel", "gbuffer", "packed": spec_for)."""
-        return spec_for(material, variant == "peel", normals=self.normals, shading=self.shading,
-                        gbuffer=variant == "gbuffer", packed=variant == "packed")
+        a `variant`'s ("peel", "gbuffer", "packed": spec_for). Made once per material and
+        variant (its materials, normals and shading are the Geometry's for its life): a frame
+        asks for each several times, and Python between two passes is time the rasterizer
+        waits on llvmpipe."""
+        key = (id(material), variant)
+        spec = self._specs.get(key)
+        if spec is None:
+            spec = self._specs[key] = spec_for(material, variant == "peel", normals=self.normals,
+                                               shading=self.shading, gbuffer=variant == "gbuffer",
+                                               packed=variant == "packed")
+        return spec
 
     def _vertex_array(self, prog, ibo):
         used = [entry for entry in self._layout if entry[2] in prog]
