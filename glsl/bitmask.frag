@@ -213,10 +213,7 @@ void main() {
     // measured 4 to 13 % faster than a loop a side (BENCHMARKS.md). Each march stops at its
     // first texel outside the image, as a loop of its own would: the texels read are the
     // pattern's (tests/test_bench.py counts them). Two steps a pass of the loop, all their
-    // texels fetched before any sample's arithmetic: each sample is one long dependent chain,
-    // and the CPU overlaps the fetches and the chains only where they come in that order (the
-    // pass 0.85x: BENCHMARKS.md, issue 21's seventh session). The second step is read where the
-    // one-step loop would have gone on to it (s + 1 <= n, a march still live), and only there.
+    // texels fetched before any sample's arithmetic (pattern_step_pair: the pass 0.85x).
     const int SLICES = NUM_DIRECTIONS / 2;
     Slice sl[SLICES];
     SliceFrame fr[SLICES];
@@ -236,47 +233,13 @@ void main() {
         bool any_live = false;
         for (int j = 0; j < NUM_DIRECTIONS; ++j) any_live = any_live || live[j];
         if (s > pt.n || !any_live) break;
-        float t = pattern_step(mr[0], s), t2 = pattern_step(mr[0], s + 1);
-        vec2 fq[NUM_DIRECTIONS], fq2[NUM_DIRECTIONS];
-        ivec2 q2[NUM_DIRECTIONS];
-        float zs[NUM_DIRECTIONS], zs2[NUM_DIRECTIONS], z2[NUM_DIRECTIONS], z22[NUM_DIRECTIONS];
-        bool more = false;
-        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
-            fq[j] = pattern_texel_at(mr[j], t);
-            ivec2 q = ivec2(fq[j]);
-            live[j] = live[j] && !pattern_outside(q);
-            more = more || live[j];
-            ivec2 qc = pattern_clamp(q);
-            zs[j] = pattern_fetch(qc);
-#if DUAL_LAYER
-            z2[j] = pattern_fetch2(ivec2(pattern_position(vec2(qc))));
-#else
-            z2[j] = 0.0;
-#endif
-            fq2[j] = pattern_texel_at(mr[j], t2);
-            q2[j] = ivec2(fq2[j]);
-        }
-        bool second = s + 1 <= pt.n && more;  // where a loop of one step a pass would go on
-        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
-            zs2[j] = 0.0;
-            z22[j] = 0.0;
-            ivec2 qc = pattern_clamp(q2[j]);
-            if (second) {
-                zs2[j] = pattern_fetch(qc);
-#if DUAL_LAYER
-                z22[j] = pattern_fetch2(ivec2(pattern_position(vec2(qc))));
-#endif
-            }
-        }
+        StepPair sp = pattern_step_pair(pt, mr, live, s);
         for (int j = 0; j < NUM_DIRECTIONS; ++j) {
             // A back under the tangent plane: the edge on the march's side (sector 32 for +dir).
-            // Stopped marches' samples (clamped texels) dropped by selects, not branches.
             int side = (j & 1) == 0 ? 32 : 0;
-            uint b = sample_bits(pt, fr[j >> 1], fq[j], zs[j], z2[j], side, thickness, radius2);
-            bool l2 = second && live[j] && !pattern_outside(q2[j]);
-            uint b2 = sample_bits(pt, fr[j >> 1], fq2[j], zs2[j], z22[j], side, thickness, radius2);
-            bits[j >> 1] |= (live[j] ? b : 0u) | (l2 ? b2 : 0u);
-            live[j] = second ? l2 : live[j];
+            uint b = sample_bits(pt, fr[j >> 1], sp.fq[j], sp.zs[j], sp.z2[j], side, thickness, radius2);
+            uint b2 = sample_bits(pt, fr[j >> 1], sp.fq2[j], sp.zs2[j], sp.z22[j], side, thickness, radius2);
+            bits[j >> 1] |= (sp.live1[j] ? b : 0u) | (sp.live2[j] ? b2 : 0u);
         }
     }
     for (int k = 0; k < (ok ? SLICES : 0); ++k) {

@@ -43,11 +43,10 @@ layout(rgba8, binding = 1) uniform writeonly image2D u_encoded;  // u_out's size
 #if defined(AO_NORMALS) || defined(PACKED_DEPTH)
 #include "common/packed_normal.glsl"
 #endif
-#ifdef AO_NORMALS
-#elif defined(GBUFFER_GRID)
+#if !defined(AO_NORMALS) && defined(GBUFFER_GRID)
 uniform sampler2D u_grid_normal;  // the AO texels' normals: texel c that of pixel 2c
 #define TEXEL_NORMAL(q) texelFetch(u_grid_normal, (q) >> 1, 0)
-#else
+#elif !defined(AO_NORMALS)
 #define TEXEL_NORMAL(q) texelFetch(u_normal, (q) - u_image_origin, 0)
 #endif
 

@@ -69,7 +69,7 @@ void main() {
     // Every march of the pixel in step (two a slice: j = 2k along slice k's direction, 2k + 1
     // against it), sharing each step's distance and the loop's control (as bitmask.frag);
     // each march stops at its first texel outside the image: the pattern's texels. Two steps a
-    // pass, their texels fetched before the samples' arithmetic, as bitmask.frag does and why.
+    // pass, their texels fetched before the samples' arithmetic (pattern_step_pair).
     const int SLICES = NUM_DIRECTIONS / 2;
     Slice sl[SLICES];
     March mr[NUM_DIRECTIONS];
@@ -88,34 +88,13 @@ void main() {
         bool any_live = false;
         for (int j = 0; j < NUM_DIRECTIONS; ++j) any_live = any_live || live[j];
         if (s > pt.n || !any_live) break;
-        float t = pattern_step(mr[0], s), t2 = pattern_step(mr[0], s + 1);
-        vec2 fq[NUM_DIRECTIONS], fq2[NUM_DIRECTIONS];
-        ivec2 qc[NUM_DIRECTIONS], qc2[NUM_DIRECTIONS];
-        float zs[NUM_DIRECTIONS], zs2[NUM_DIRECTIONS];
-        bool more = false;
+        StepPair sp = pattern_step_pair(pt, mr, live, s);
         for (int j = 0; j < NUM_DIRECTIONS; ++j) {
-            fq[j] = pattern_texel_at(mr[j], t);
-            ivec2 q = ivec2(fq[j]);
-            live[j] = live[j] && !pattern_outside(q);
-            more = more || live[j];
-            qc[j] = pattern_clamp(q);
-            zs[j] = pattern_fetch(qc[j]);
-            fq2[j] = pattern_texel_at(mr[j], t2);
-        }
-        bool second = s + 1 <= pt.n && more;  // where a loop of one step a pass would go on
-        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
-            qc2[j] = pattern_clamp(ivec2(fq2[j]));
-            zs2[j] = 0.0;
-            if (second) zs2[j] = pattern_fetch(qc2[j]);
-        }
-        for (int j = 0; j < NUM_DIRECTIONS; ++j) {
-            // Stopped marches' samples (clamped texels) dropped by selects, not branches.
-            float h = horizon_sample(pt, P, N, V, ray_k, fq[j], qc[j], zs[j], low[j], hc[j], falloff, toc_z);
-            hc[j] = live[j] ? h : hc[j];
-            bool l2 = second && live[j] && !pattern_outside(ivec2(fq2[j]));
-            float h2 = horizon_sample(pt, P, N, V, ray_k, fq2[j], qc2[j], zs2[j], low[j], hc[j], falloff, toc_z);
-            hc[j] = l2 ? h2 : hc[j];
-            live[j] = second ? l2 : live[j];
+            float h = horizon_sample(pt, P, N, V, ray_k, sp.fq[j], sp.qc[j], sp.zs[j], low[j], hc[j], falloff, toc_z);
+            hc[j] = sp.live1[j] ? h : hc[j];
+            float h2 = horizon_sample(pt, P, N, V, ray_k, sp.fq2[j], sp.qc2[j], sp.zs2[j], low[j], hc[j], falloff,
+                                      toc_z);
+            hc[j] = sp.live2[j] ? h2 : hc[j];
         }
     }
     for (int k = 0; k < (ok ? SLICES : 0); ++k) {

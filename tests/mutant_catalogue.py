@@ -185,9 +185,10 @@ GLSL = [
     g("composite-ao-squared", "composite.frag", "ao = mix(1.0, ao, u_use_ao);", "ao = mix(1.0, ao * ao, u_use_ao);",
       "the AO squared on the way out"),
     # issue 21, fifth session: the stopped marches' select, the normals carried for the blur
-    g("bitmask-stopped-march-kept", "bitmask.frag", "bits[j >> 1] |= live[j] ? b : 0u;", "bits[j >> 1] |= b;",
+    g("bitmask-stopped-march-kept", "bitmask.frag", "bits[j >> 1] |= (sp.live1[j] ? b : 0u) | (sp.live2[j] ? b2 : 0u);",
+      "bits[j >> 1] |= b | b2;",
       "a march's samples past the image's edge (clamped texels) still occlude"),
-    g("gtao-stopped-march-kept", "gtao.frag", "hc[j] = live[j] ? h : hc[j];", "hc[j] = h;",
+    g("gtao-stopped-march-kept", "gtao.frag", "hc[j] = sp.live1[j] ? h : hc[j];", "hc[j] = h;",
       "a march's samples past the image's edge (clamped texels) still raise the horizon"),
     g("hbao-carried-normal-neighbour", "hbao.frag", "carry_normal(o_ao, texelFetch(u_normal, pt.p, 0).xyz)",
       "carry_normal(o_ao, texelFetch(u_normal, pt.p + ivec2(1, 0), 0).xyz)",

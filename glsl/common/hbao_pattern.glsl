@@ -195,3 +195,54 @@ bool pattern_outside(ivec2 q) {
 ivec2 pattern_clamp(ivec2 q) {
     return ivec2(min(uvec2(q), uvec2(pattern_size() - 1)));
 }
+
+// Two steps, s and s + 1, of every march of a pixel, each march's texels fetched before the
+// caller's arithmetic (the slice engines, their marches in step: each sample is one long
+// dependent chain, and the CPU overlaps fetches and chains only in that order; BENCHMARKS.md,
+// issue 21's seventh session). Step s + 1 is read only where a loop of one step a pass would
+// go on to it (`second`: s + 1 <= n and a march still live), so the texels read are the
+// pattern's, the fetch-limit kernel's LOCKSTEP loop's. live1, live2: whether each march's
+// sample of step s, s + 1 counts (a stopped march's, a clamped texel, is dropped by a select);
+// `live` comes back as it stands after the pair. z2, z22: the second depth layer's (DUAL_LAYER),
+// else 0.
+struct StepPair {
+    vec2 fq[NUM_DIRECTIONS], fq2[NUM_DIRECTIONS];
+    ivec2 qc[NUM_DIRECTIONS], qc2[NUM_DIRECTIONS];
+    float zs[NUM_DIRECTIONS], zs2[NUM_DIRECTIONS], z2[NUM_DIRECTIONS], z22[NUM_DIRECTIONS];
+    bool live1[NUM_DIRECTIONS], live2[NUM_DIRECTIONS];
+};
+
+StepPair pattern_step_pair(Pattern pt, March mr[NUM_DIRECTIONS], inout bool live[NUM_DIRECTIONS], int s) {
+    StepPair sp;
+    float t = pattern_step(mr[0], s), t2 = pattern_step(mr[0], s + 1);
+    bool more = false;
+    for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+        sp.fq[j] = pattern_texel_at(mr[j], t);
+        ivec2 q = ivec2(sp.fq[j]);
+        sp.live1[j] = live[j] && !pattern_outside(q);
+        more = more || sp.live1[j];
+        sp.qc[j] = pattern_clamp(q);
+        sp.zs[j] = pattern_fetch(sp.qc[j]);
+        sp.z2[j] = 0.0;
+#if defined(DUAL_LAYER) && DUAL_LAYER
+        sp.z2[j] = pattern_fetch2(ivec2(pattern_position(vec2(sp.qc[j]))));
+#endif
+        sp.fq2[j] = pattern_texel_at(mr[j], t2);
+    }
+    bool second = s + 1 <= pt.n && more;
+    for (int j = 0; j < NUM_DIRECTIONS; ++j) {
+        ivec2 q2 = ivec2(sp.fq2[j]);
+        sp.qc2[j] = pattern_clamp(q2);
+        sp.zs2[j] = 0.0;
+        sp.z22[j] = 0.0;
+        if (second) {
+            sp.zs2[j] = pattern_fetch(sp.qc2[j]);
+#if defined(DUAL_LAYER) && DUAL_LAYER
+            sp.z22[j] = pattern_fetch2(ivec2(pattern_position(vec2(sp.qc2[j]))));
+#endif
+        }
+        sp.live2[j] = second && sp.live1[j] && !pattern_outside(q2);
+        live[j] = second ? sp.live2[j] : sp.live1[j];
+    }
+    return sp;
+}

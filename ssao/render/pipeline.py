@@ -275,7 +275,7 @@ class Renderer:
         t["depth"] = ctx.texture(size, 2 if packed else 1, dtype="f4")
         if not packed:
             t["normal"] = ctx.texture(size, 4, dtype="f1", internal_format=GL_RGBA8_SNORM)
-        for k in ("depth", "normal")[:1 if packed else 2]:
+        for k in ("depth", "normal") if not packed else ("depth",):
             t[k].filter = (ctx.NEAREST if hasattr(ctx, "NEAREST") else 0x2600,) * 2
         if baked:  # --baked-ao-out: 1 - the baked occlusion (glsl/scene3d.frag's BAKED_AO_OUT)
             t["baked"] = ctx.texture(size, 1, dtype="f1")
